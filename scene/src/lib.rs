@@ -1,0 +1,16 @@
+//! The shared vocabulary of the pipeline: scan setups, point chunks, images,
+//! meshes, the axis convention and atomic output. Every stage speaks these
+//! types; none of them does I/O on scanner formats (that is `ingest`).
+
+pub mod frame;
+pub mod mesh;
+pub mod output;
+pub mod points;
+pub mod pose;
+
+pub use frame::{scan_to_scene, SCAN_TO_SCENE};
+pub use mesh::{Material, Mesh, Texture, UpAxis};
+pub use points::{
+    Bounds, DropCounts, Fields, ImageInfo, ImageProjection, PointChunk, SetupInfo, SetupMatch,
+};
+pub use pose::Pose;
