@@ -12,6 +12,7 @@
 pub mod e57;
 pub mod e57_write;
 pub mod error;
+pub mod fuzzing;
 pub mod gltf;
 pub mod las;
 mod lines;

@@ -1,0 +1,7 @@
+#![no_main]
+//! Any bytes named `*.e57`: opening and streaming must return, never panic.
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    ingest::fuzzing::scan_bytes("input.e57", data);
+});
