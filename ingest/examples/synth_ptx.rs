@@ -16,11 +16,24 @@ fn main() {
     let per = total / scans;
     let rows = ((per as f64).sqrt() / 2.0).ceil() as u64;
     let cols = per.div_ceil(rows);
-    let mut w = BufWriter::with_capacity(1 << 22, std::fs::File::create(&args[1]).expect("create output"));
+    let mut w = BufWriter::with_capacity(
+        1 << 22,
+        std::fs::File::create(&args[1]).expect("create output"),
+    );
     for s in 0..scans {
         let t = [1.0 + s as f64 * 2.5, 2.0, 1.3];
-        writeln!(w, "{cols}\n{rows}\n{:.6} {:.6} {:.6}\n1 0 0\n0 1 0\n0 0 1", t[0], t[1], t[2]).unwrap();
-        writeln!(w, "1 0 0 0\n0 1 0 0\n0 0 1 0\n{:.6} {:.6} {:.6} 1", t[0], t[1], t[2]).unwrap();
+        writeln!(
+            w,
+            "{cols}\n{rows}\n{:.6} {:.6} {:.6}\n1 0 0\n0 1 0\n0 0 1",
+            t[0], t[1], t[2]
+        )
+        .unwrap();
+        writeln!(
+            w,
+            "1 0 0 0\n0 1 0 0\n0 0 1 0\n{:.6} {:.6} {:.6} 1",
+            t[0], t[1], t[2]
+        )
+        .unwrap();
         for i in 0..cols * rows {
             let (c, r) = (i / rows, i % rows);
             if (c * 31 + r * 17) % 23 == 0 {
@@ -30,9 +43,20 @@ fn main() {
             let az = c as f64 / cols as f64 * std::f64::consts::TAU;
             let el = (r as f64 / rows as f64 - 0.5) * 2.6;
             let range = 2.0 + 3.0 * ((az * 3.0).sin() * 0.5 + 0.5);
-            let (x, y, z) = (range * el.cos() * az.cos(), range * el.cos() * az.sin(), range * el.sin());
+            let (x, y, z) = (
+                range * el.cos() * az.cos(),
+                range * el.cos() * az.sin(),
+                range * el.sin(),
+            );
             let inten = 0.3 + 0.5 * (az * 7.0).sin().abs();
-            writeln!(w, "{x:.6} {y:.6} {z:.6} {inten:.6} {} {} {}", c % 256, r % 256, (c + r) % 256).unwrap();
+            writeln!(
+                w,
+                "{x:.6} {y:.6} {z:.6} {inten:.6} {} {} {}",
+                c % 256,
+                r % 256,
+                (c + r) % 256
+            )
+            .unwrap();
         }
     }
     w.flush().unwrap();

@@ -48,6 +48,7 @@ pub(crate) fn map_err(src: &Source, e: e57::Error) -> Error {
 
 pub struct E57Index {
     pub setups: Vec<SetupInfo>,
+    pub page_size: u64,
     pub images: Vec<ImageInfo>,
     pub(crate) pointclouds: Vec<e57::PointCloud>,
 }
@@ -76,6 +77,7 @@ pub fn index(src: &Source, check_crc: bool) -> Result<E57Index> {
         })?;
     }
     let reader = E57Reader::new(src.open()?).map_err(|e| map_err(src, e))?;
+    let page_size = reader.header().page_size;
     let pointclouds = reader.pointclouds();
     let setups: Vec<SetupInfo> = pointclouds
         .iter()
@@ -105,6 +107,7 @@ pub fn index(src: &Source, check_crc: bool) -> Result<E57Index> {
         .collect();
     Ok(E57Index {
         setups,
+        page_size,
         images,
         pointclouds,
     })
@@ -196,7 +199,30 @@ fn image_info(i: usize, img: &e57::Image, setups: &[SetupInfo]) -> ImageInfo {
     }
 }
 
+/// Stream one setup with our column-wise decoder (`e57_fast`).
 pub fn stream(
+    src: &Source,
+    idx: &E57Index,
+    setup: usize,
+    chunk_size: usize,
+    sink: &mut Sink<'_>,
+) -> Result<SetupStats> {
+    let info = &idx.setups[setup];
+    crate::e57_fast::stream(
+        src,
+        &idx.pointclouds[setup],
+        idx.page_size,
+        &info.pose,
+        info.fields,
+        setup as u32,
+        chunk_size,
+        sink,
+    )
+}
+
+/// Stream one setup through the `e57` crate's own point reader: the
+/// reference `e57_fast` is tested against.
+pub fn stream_reference(
     src: &Source,
     idx: &E57Index,
     setup: usize,

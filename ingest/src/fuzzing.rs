@@ -8,8 +8,13 @@ use crate::{read_mesh_from, ReadOptions, ScanFile};
 /// Open `data` as a scan file named `name` and stream every setup.
 pub fn scan_bytes(name: &str, data: &[u8]) {
     for check_crc in [false, true] {
-        let opts = ReadOptions { chunk_size: 1000, check_crc };
-        let Ok(f) = ScanFile::from_source(Source::memory(name, data.to_vec()), &opts) else { continue };
+        let opts = ReadOptions {
+            chunk_size: 1000,
+            check_crc,
+        };
+        let Ok(f) = ScanFile::from_source(Source::memory(name, data.to_vec()), &opts) else {
+            continue;
+        };
         for i in 0..f.setups.len() {
             let _ = f.read_setup(i, i as u32, &opts, &mut |c| {
                 assert!(c.intensity.is_empty() || c.intensity.len() == c.len());

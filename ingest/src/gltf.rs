@@ -77,20 +77,32 @@ pub fn read_mesh(src: &Source, resolver: &dyn Resolver) -> Result<(Mesh, Vec<Str
     if bytes.is_empty() {
         return Err(Error::new(src.path(), ErrorKind::Empty));
     }
-    let raw = gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| bad(src, e.to_string()))?;
+    let raw =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| bad(src, e.to_string()))?;
     // gltf-json's own validation indexes POSITION accessors unchecked (found by
     // our mutation test), so those indices are checked first.
     let root = raw.document.into_json();
     let n_accessors = root.accessors.len();
     for m in &root.meshes {
         for p in &m.primitives {
-            if let Some(i) = p.attributes.values().map(|a| a.value()).find(|&i| i >= n_accessors) {
-                return Err(bad(src, format!("attribute accessor {i} does not exist ({n_accessors} accessors)")));
+            if let Some(i) = p
+                .attributes
+                .values()
+                .map(|a| a.value())
+                .find(|&i| i >= n_accessors)
+            {
+                return Err(bad(
+                    src,
+                    format!("attribute accessor {i} does not exist ({n_accessors} accessors)"),
+                ));
             }
         }
     }
     let doc = gltf::Document::from_json(root).map_err(|e| bad(src, e.to_string()))?;
-    let g = gltf::Gltf { document: doc, blob: raw.blob };
+    let g = gltf::Gltf {
+        document: doc,
+        blob: raw.blob,
+    };
     let doc = &g.document;
     let mut warnings = Vec::new();
     let mut buffers = Vec::new();

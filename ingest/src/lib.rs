@@ -10,6 +10,7 @@
 //! written, f64); conversion to the Y-up scene frame is `scene::frame`'s job.
 
 pub mod e57;
+pub mod e57_fast;
 pub mod e57_write;
 pub mod error;
 pub mod fuzzing;

@@ -426,8 +426,13 @@ impl RecordReader {
             .map_err(|e| Error::io(src.path(), e))?;
         let ascii = if h.encoding == Encoding::Ascii {
             Some((
-                LineBlocks::new(src.open()?, h.len, None, 4 << 20)
-                    .map_err(|e| Error::io(src.path(), e))?,
+                LineBlocks::new(
+                    src.open()?,
+                    h.len,
+                    Some(src.len()?.saturating_sub(h.len)),
+                    4 << 20,
+                )
+                .map_err(|e| Error::io(src.path(), e))?,
                 Vec::new(),
                 0,
             ))

@@ -28,8 +28,8 @@ pub fn index(src: &Source) -> Result<(Vec<LineRun>, Vec<String>)> {
     if src.is_empty()? {
         return Err(Error::new(path, crate::ErrorKind::Empty));
     }
-    let mut blocks =
-        LineBlocks::new(src.open()?, 0, None, 8 << 20).map_err(|e| Error::io(path, e))?;
+    let mut blocks = LineBlocks::new(src.open()?, 0, Some(src.len()?), 8 << 20)
+        .map_err(|e| Error::io(path, e))?;
     let mut runs: Vec<LineRun> = Vec::new();
     let mut declared: Vec<Option<u64>> = Vec::new();
     let mut warnings = Vec::new();

@@ -8,7 +8,9 @@ use common::fixture;
 fn mutants(seed: u64, data: &[u8], n: usize) -> Vec<Vec<u8>> {
     let mut s = seed;
     let mut next = move || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         s >> 17
     };
     (0..n)
@@ -89,5 +91,7 @@ fn mutated_ply_and_meshes_never_panic() {
 }
 
 fn k_seed(s: &str) -> u64 {
-    s.bytes().fold(0xcbf29ce484222325, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    s.bytes().fold(0xcbf29ce484222325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
 }

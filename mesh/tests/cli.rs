@@ -7,16 +7,25 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn fixture(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures").join(rel)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(rel)
 }
 
 fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_scan2scene")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_scan2scene"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn run_ok_json(args: &[&str]) -> Value {
     let out = run(args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -37,20 +46,57 @@ fn read_points(path: &Path) -> PointChunk {
 
 #[test]
 fn inspect_json_reports_the_pdal_ptx_expectations() {
-    let v = run_ok_json(&["inspect", "--json", fixture("ptx/complex-transform.ptx").to_str().unwrap()]);
+    let v = run_ok_json(&[
+        "inspect",
+        "--json",
+        fixture("ptx/complex-transform.ptx").to_str().unwrap(),
+    ]);
     let f = &v["files"][0];
     assert_eq!(f["format"], "ptx");
     let s = &f["setups"][0];
     assert_eq!(s["points"], 4);
     assert_eq!(s["invalid"]["total"], 8);
     assert_eq!(s["invalid"]["missing_return"], 8);
-    let fields: Vec<&str> = s["fields"].as_array().unwrap().iter().map(|x| x.as_str().unwrap()).collect();
-    assert_eq!(fields, ["x", "y", "z", "intensity", "red", "green", "blue", "row", "column"]);
+    let fields: Vec<&str> = s["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        fields,
+        [
+            "x",
+            "y",
+            "z",
+            "intensity",
+            "red",
+            "green",
+            "blue",
+            "row",
+            "column"
+        ]
+    );
     // The 4×4's fourth row, in the file's registered frame.
-    let t: Vec<f64> = s["pose"]["translation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let t: Vec<f64> = s["pose"]["translation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert_eq!(t, [-3.028748, -3.819741, -1.384333]);
-    let min: Vec<f64> = s["bounds"]["min"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-    let max: Vec<f64> = s["bounds"]["max"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let min: Vec<f64> = s["bounds"]["min"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let max: Vec<f64> = s["bounds"]["max"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     for (k, want) in [-3.034408, -3.173781, -1.823750].into_iter().enumerate() {
         assert!(min[k] - 1e-6 <= want && want <= max[k] + 1e-6);
     }
@@ -81,14 +127,23 @@ fn inspect_reports_corruption_with_the_file_name_and_fails() {
     assert!(!out.status.success());
     assert!(out.stdout.is_empty(), "no partial report on stdout");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("corrupt_crc.e57") && err.contains("corrupt"), "{err}");
+    assert!(
+        err.contains("corrupt_crc.e57") && err.contains("corrupt"),
+        "{err}"
+    );
 }
 
 #[test]
 fn cloud_is_in_the_scene_frame() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("ct.ply");
-    let v = run_ok_json(&["cloud", fixture("ptx/complex-transform.ptx").to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    let v = run_ok_json(&[
+        "cloud",
+        fixture("ptx/complex-transform.ptx").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(v["points_out"], 4);
     assert_eq!(v["offset_scene"], serde_json::json!([0.0, 0.0, 0.0]));
     let pts = read_points(&out);
@@ -96,7 +151,13 @@ fn cloud_is_in_the_scene_frame() {
     // PDAL's registered point, Z-up → Y-up: (x, z, −y).
     let want = scan_to_scene([-3.034408, -3.173781, -1.823750]);
     assert_eq!(want, [-3.034408, -1.823750, 3.173781]);
-    assert!(pts.positions.iter().any(|p| (0..3).all(|k| (p[k] - want[k]).abs() < 1e-5)), "{:?}", pts.positions);
+    assert!(
+        pts.positions
+            .iter()
+            .any(|p| (0..3).all(|k| (p[k] - want[k]).abs() < 1e-5)),
+        "{:?}",
+        pts.positions
+    );
     assert_eq!(pts.color.len(), 4);
 }
 
@@ -105,30 +166,57 @@ fn cloud_keeps_large_coordinates_exact_through_the_offset() {
     let d = tempfile::tempdir().unwrap();
     let src = fixture("las/autzen_trim.laz");
     let out = d.path().join("a.ply");
-    let v = run_ok_json(&["cloud", src.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    let v = run_ok_json(&[
+        "cloud",
+        src.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(v["points_out"], 110_000);
-    let off: Vec<f64> = v["offset_scene"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let off: Vec<f64> = v["offset_scene"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert!(off[0].abs() > 1e5, "an offset was taken: {off:?}");
     let header = std::fs::read(&out).unwrap();
     let text = String::from_utf8_lossy(&header[..400]);
-    assert!(text.contains(&format!("comment offset {} {} {}", off[0], off[1], off[2])), "{text}");
+    assert!(
+        text.contains(&format!("comment offset {} {} {}", off[0], off[1], off[2])),
+        "{text}"
+    );
     let orig = read_points(&src);
     let ours = read_points(&out);
     assert_eq!(orig.positions.len(), ours.positions.len());
     for (a, b) in orig.positions.iter().zip(&ours.positions).step_by(97) {
         let want = scan_to_scene(*a);
         for k in 0..3 {
-            assert!((b[k] + off[k] - want[k]).abs() < 1e-3, "{a:?} → {b:?} + {off:?}");
+            assert!(
+                (b[k] + off[k] - want[k]).abs() < 1e-3,
+                "{a:?} → {b:?} + {off:?}"
+            );
         }
     }
     // LAZ output, read back through the las crate.
     let laz = d.path().join("a.laz");
-    let v = run_ok_json(&["cloud", src.to_str().unwrap(), "--out", laz.to_str().unwrap(), "--json"]);
+    let v = run_ok_json(&[
+        "cloud",
+        src.to_str().unwrap(),
+        "--out",
+        laz.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(v["points_out"], 110_000);
     let back = read_points(&laz);
     assert_eq!(back.positions.len(), 110_000);
     let want = scan_to_scene(orig.positions[5]);
-    assert!((0..3).all(|k| (back.positions[5][k] - want[k]).abs() < 2e-4), "{:?} vs {want:?}", back.positions[5]);
+    assert!(
+        (0..3).all(|k| (back.positions[5][k] - want[k]).abs() < 2e-4),
+        "{:?} vs {want:?}",
+        back.positions[5]
+    );
 }
 
 #[test]
@@ -140,7 +228,16 @@ fn voxel_down_sampling_is_deterministic_across_thread_counts() {
         let out = d.path().join(format!("v{threads}.ply"));
         let o = Command::new(env!("CARGO_BIN_EXE_scan2scene"))
             .env("RAYON_NUM_THREADS", threads)
-            .args(["cloud", src.to_str().unwrap(), fixture("ptx/1.2-with-color.ptx").to_str().unwrap(), "--out", out.to_str().unwrap(), "--voxel", "2.0", "--json"])
+            .args([
+                "cloud",
+                src.to_str().unwrap(),
+                fixture("ptx/1.2-with-color.ptx").to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--voxel",
+                "2.0",
+                "--json",
+            ])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -152,7 +249,11 @@ fn voxel_down_sampling_is_deterministic_across_thread_counts() {
     assert_eq!(outputs[0], outputs[1]);
     // No two output points share a 2 m voxel... of the grid anchored at the offset.
     let pts = read_points(&d.path().join("v1.ply"));
-    let mut keys: Vec<[i64; 3]> = pts.positions.iter().map(|p| p.map(|v| (v / 2.0).floor() as i64)).collect();
+    let mut keys: Vec<[i64; 3]> = pts
+        .positions
+        .iter()
+        .map(|p| p.map(|v| (v / 2.0).floor() as i64))
+        .collect();
     keys.sort();
     keys.dedup();
     assert_eq!(keys.len(), pts.positions.len());
@@ -165,12 +266,26 @@ fn failed_cloud_leaves_no_output_behind() {
     let ptx = std::fs::read_to_string(fixture("ptx/no-color.ptx")).unwrap();
     std::fs::write(&bad, &ptx[..ptx.len() - 40]).unwrap();
     let out = d.path().join("o.ply");
-    let o = run(&["cloud", fixture("ptx/complex-transform.ptx").to_str().unwrap(), bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        "cloud",
+        fixture("ptx/complex-transform.ptx").to_str().unwrap(),
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("cut.ptx"));
-    let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let left: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(left.len(), 1, "only the input remains: {left:?}");
     // An unknown output extension is refused up front.
-    let o = run(&["cloud", fixture("ptx/complex-transform.ptx").to_str().unwrap(), "--out", d.path().join("o.xyz").to_str().unwrap()]);
+    let o = run(&[
+        "cloud",
+        fixture("ptx/complex-transform.ptx").to_str().unwrap(),
+        "--out",
+        d.path().join("o.xyz").to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
 }
