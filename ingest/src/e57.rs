@@ -212,8 +212,7 @@ pub fn stream(
         src,
         &idx.pointclouds[setup],
         idx.page_size,
-        &info.pose,
-        info.fields,
+        info,
         setup as u32,
         chunk_size,
         sink,
@@ -270,9 +269,7 @@ pub fn stream_reference(
         bounds.include(q);
         chunk.positions.push(q);
         if fields.intensity {
-            chunk
-                .intensity
-                .push(p.intensity.map_or(0.0, |i| i.max(0.0).min(1.0)));
+            chunk.intensity.push(p.intensity.map_or(0.0, crate::unit));
         }
         if fields.color {
             // `as u8` saturates (and maps NaN to 0), so no clamp is needed.

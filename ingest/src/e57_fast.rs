@@ -18,7 +18,7 @@ use crate::error::{Error, ErrorKind, Result};
 use crate::source::{ReadSeek, Source};
 use crate::{SetupStats, Sink};
 use e57::{RecordDataType, RecordName, RecordValue};
-use scene::{Bounds, DropCounts, Fields, PointChunk, Pose};
+use scene::{Bounds, DropCounts, PointChunk, SetupInfo};
 use std::io::{Read, Seek, SeekFrom};
 
 const FORMAT: &str = "E57";
@@ -234,7 +234,7 @@ impl Stream {
                 self.bytes.truncate(len);
             }
             Kind::F32 => {
-                debug_assert!(self.bit % 8 == 0);
+                debug_assert!(self.bit.is_multiple_of(8));
                 let at = self.bit / 8;
                 for c in self.bytes[at..at + 4 * n].chunks_exact(4) {
                     self.out
@@ -299,12 +299,12 @@ pub fn stream(
     src: &Source,
     pc: &e57::PointCloud,
     page_size: u64,
-    pose: &Pose,
-    fields: Fields,
+    info: &SetupInfo,
     setup: u32,
     chunk_size: usize,
     sink: &mut Sink<'_>,
 ) -> Result<SetupStats> {
+    let (pose, fields) = (&info.pose, info.fields);
     let path = src.path();
     let bad = |d: String| Error::malformed(path, FORMAT, d);
     let corrupt = |d: String| {
@@ -418,6 +418,11 @@ pub fn stream(
         let mut h = [0u8; 4];
         pages.read_exact(&mut h).map_err(corrupt)?;
         let packet_len = u16::from_le_bytes([h[2], h[3]]) as u64 + 1;
+        if !packet_len.is_multiple_of(4) {
+            return Err(bad(format!(
+                "packet length {packet_len} is not a multiple of 4"
+            )));
+        }
         match h[0] {
             0 | 2 => {
                 pages.pos = start + packet_len;
@@ -443,8 +448,10 @@ pub fn stream(
             pages.read_exact(&mut buf).map_err(corrupt)?;
             s.append(&buf);
         }
-        if packet_len < 6 {
-            return Err(bad("data packet shorter than its header".into()));
+        if pages.pos - start > packet_len {
+            return Err(bad(format!(
+                "a data packet's bytestreams overrun its length of {packet_len} bytes"
+            )));
         }
         pages.pos = start + packet_len;
         let n = streams
@@ -517,7 +524,7 @@ pub fn stream(
                     (_, 0 | 1) => 0.0,
                     (_, f) => return Err(bad(format!("intensity invalid state value {f}"))),
                 };
-                chunk.intensity.push(v.max(0.0).min(1.0));
+                chunk.intensity.push(crate::unit(v));
             }
             if fields.color {
                 let flag = color_bad.map_or(0, |k| col(k, i) as i64);

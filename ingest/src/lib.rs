@@ -33,6 +33,16 @@ use rayon::prelude::*;
 use scene::{Bounds, DropCounts, ImageInfo, Mesh, PointChunk, SetupInfo};
 use std::path::Path;
 
+/// A value clamped to [0, 1], NaN (e.g. from an empty normalisation range) as 0.
+#[inline]
+pub(crate) fn unit(v: f32) -> f32 {
+    if v.is_nan() {
+        0.0
+    } else {
+        v.clamp(0.0, 1.0)
+    }
+}
+
 /// Consumer of a point stream; an `Err` stops the read.
 pub type Sink<'a> = dyn FnMut(&PointChunk) -> std::result::Result<(), String> + 'a;
 

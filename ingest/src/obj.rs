@@ -48,7 +48,6 @@ pub fn read_mesh(src: &Source, resolver: &dyn Resolver) -> Result<(Mesh, Vec<Str
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, materials) = tobj::load_obj_buf(&mut bytes.as_slice(), &opts, |p| {
         let uri = p.to_string_lossy().into_owned();

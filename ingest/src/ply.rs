@@ -211,7 +211,7 @@ pub fn read_header(src: &Source) -> Result<Header> {
                 })
             }
             Some("comment") | Some("obj_info") => {
-                comments.push(line.splitn(2, ' ').nth(1).unwrap_or("").trim().to_string())
+                comments.push(line.split_once(' ').map_or("", |x| x.1).trim().to_string())
             }
             Some("element") => {
                 if t.len() != 3 {

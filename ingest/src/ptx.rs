@@ -200,9 +200,9 @@ fn parse_header(
         )
     })?;
     let mut pos = [0f64; 3];
-    for k in 2..6 {
+    for (k, line) in hl.iter().enumerate().take(6).skip(2) {
         let mut v = [0f64; 3];
-        match parse_numbers(&hl[k], &mut v) {
+        match parse_numbers(line, &mut v) {
             Ok(3) if v.iter().all(|x| x.is_finite()) => {}
             _ => return Err(bad(k, "3 finite numbers (scanner position or axis)")),
         }

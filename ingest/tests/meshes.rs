@@ -132,11 +132,11 @@ fn triangle_bin() -> Vec<u8> {
 
 fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut bin = bin.to_vec();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + bin.len();
@@ -157,7 +157,7 @@ fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
 fn glb_with_embedded_buffer_and_image() {
     let d = tempfile::tempdir().unwrap();
     let mut bin = triangle_bin();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let img = png_bytes(2, 2, [9, 8, 7, 255]);
