@@ -315,6 +315,65 @@ impl ScanFile {
     }
 }
 
+/// The files of one registered scan set, with the global offset that scene
+/// products subtract before storing f32 (file frame, Z-up).
+pub struct ScanSet {
+    pub files: Vec<ScanFile>,
+    pub offset: [f64; 3],
+}
+
+impl ScanSet {
+    pub fn open(paths: &[impl AsRef<Path>], opts: &ReadOptions) -> Result<Self> {
+        let files = paths
+            .iter()
+            .map(|p| ScanFile::open(p, opts))
+            .collect::<Result<Vec<_>>>()?;
+        let offset = choose_offset(&files, opts)?;
+        Ok(Self { files, offset })
+    }
+}
+
+/// Below this absolute coordinate f32 stays exact enough (≈ 1 mm at 10 km);
+/// above it a global offset is taken.
+const OFFSET_THRESHOLD: f64 = 10_000.0;
+
+/// The scan set's global offset: the first point of the first setup, rounded
+/// to 100 m, when coordinates are large; zero otherwise.
+pub fn choose_offset(files: &[ScanFile], opts: &ReadOptions) -> Result<[f64; 3]> {
+    let mut first = None;
+    for f in files.iter().filter(|f| !f.setups.is_empty()) {
+        let mut sink = |c: &PointChunk| -> std::result::Result<(), String> {
+            first = c.positions.first().copied();
+            Err("enough".into())
+        };
+        match f.read_setup(
+            0,
+            0,
+            &ReadOptions {
+                chunk_size: 1,
+                ..*opts
+            },
+            &mut sink,
+        ) {
+            Ok(_)
+            | Err(Error {
+                kind: ErrorKind::Consumer(_),
+                ..
+            }) => {}
+            Err(e) => return Err(e),
+        }
+        if first.is_some() {
+            break;
+        }
+    }
+    Ok(match first {
+        Some(p) if p.iter().any(|v| v.abs() >= OFFSET_THRESHOLD) => {
+            p.map(|v| (v / 100.0).round() * 100.0)
+        }
+        _ => [0.0; 3],
+    })
+}
+
 /// One setup of one file, as scheduled by [`read_setups_parallel`].
 #[derive(Clone, Copy, Debug)]
 pub struct SetupRef {

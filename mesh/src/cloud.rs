@@ -7,7 +7,7 @@
 //! setup order. Either way the output does not depend on thread scheduling.
 
 use crate::voxel::VoxelGrid;
-use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanFile};
+use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanSet};
 use scene::output::AtomicFile;
 use scene::{scan_to_scene, Fields, PointChunk};
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -55,47 +55,6 @@ pub struct CloudSummary {
     /// The same offset in the scene frame; PLY positions are relative to it.
     pub offset_scene: [f64; 3],
     pub fields: Vec<&'static str>,
-}
-
-/// Below this absolute coordinate f32 stays exact enough (≈ 1 mm at 10 km);
-/// above it a global offset is taken.
-const OFFSET_THRESHOLD: f64 = 10_000.0;
-
-/// The scan set's global offset: the first point of the first setup, rounded
-/// to 100 m, when coordinates are large; zero otherwise.
-pub fn choose_offset(files: &[ScanFile], opts: &ReadOptions) -> Result<[f64; 3], ingest::Error> {
-    let mut first = None;
-    for f in files.iter().filter(|f| !f.setups.is_empty()) {
-        let mut sink = |c: &PointChunk| -> Result<(), String> {
-            first = c.positions.first().copied();
-            Err("enough".into())
-        };
-        match f.read_setup(
-            0,
-            0,
-            &ReadOptions {
-                chunk_size: 1,
-                ..*opts
-            },
-            &mut sink,
-        ) {
-            Ok(_)
-            | Err(ingest::Error {
-                kind: ingest::ErrorKind::Consumer(_),
-                ..
-            }) => {}
-            Err(e) => return Err(e),
-        }
-        if first.is_some() {
-            break;
-        }
-    }
-    Ok(match first {
-        Some(p) if p.iter().any(|v| v.abs() >= OFFSET_THRESHOLD) => {
-            p.map(|v| (v / 100.0).round() * 100.0)
-        }
-        _ => [0.0; 3],
-    })
 }
 
 /// One spilled record, also the PLY body layout: x y z float, intensity
@@ -180,7 +139,8 @@ pub fn build_cloud(
             )));
         }
     }
-    let files = open_inputs(inputs, opts)?;
+    let set = open_inputs(inputs, opts)?;
+    let files = &set.files;
     if files.iter().all(|f| f.setups.is_empty()) {
         return Err(CloudError::Usage(format!(
             "{}: no scan setups in the inputs",
@@ -190,13 +150,13 @@ pub fn build_cloud(
         )));
     }
     let frame = Frame {
-        offset_file: choose_offset(&files, opts)?,
+        offset_file: set.offset,
     };
     let fields = files
         .iter()
         .flat_map(|f| f.setups.iter().map(|s| s.fields))
         .fold(Fields::default(), Fields::union);
-    let setups = all_setups(&files);
+    let setups = all_setups(files);
     let write_err = |e: std::io::Error| CloudError::Write {
         path: out.to_path_buf(),
         message: e.to_string(),
@@ -211,7 +171,7 @@ pub fn build_cloud(
         .tempdir_in(&out_dir)
         .map_err(write_err)?;
 
-    let results = for_each_setup_parallel(&files, &setups, |file, r| {
+    let results = for_each_setup_parallel(files, &setups, |file, r| {
         let mut product = match voxel {
             Some(size) => Product::Grid(VoxelGrid::new(size, [0.0; 3])),
             None => Product::Spill(spill_dir.path().join(format!("{}.bin", r.id)), 0),
@@ -450,22 +410,20 @@ pub fn write_laz(
     f.commit().map_err(|e| e.to_string())
 }
 
-fn open_inputs(inputs: &[PathBuf], opts: &ReadOptions) -> Result<Vec<ScanFile>, CloudError> {
-    let mut files = Vec::new();
-    for p in inputs {
-        let f = ScanFile::open(p, opts)?;
+fn open_inputs(inputs: &[PathBuf], opts: &ReadOptions) -> Result<ScanSet, CloudError> {
+    let set = ScanSet::open(inputs, opts)?;
+    for f in &set.files {
         if f.setups.is_empty() && f.format.is_mesh_only() {
             return Err(CloudError::Usage(format!(
                 "{}: a mesh, not a scan; `scan2scene cloud` reads point clouds",
-                p.display()
+                f.path().display()
             )));
         }
         for w in &f.warnings {
             tracing::warn!("{w}");
         }
-        files.push(f);
     }
-    Ok(files)
+    Ok(set)
 }
 
 /// Spilled records, setup by setup.

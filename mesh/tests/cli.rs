@@ -117,7 +117,14 @@ fn inspect_several_files_and_images() {
     assert_eq!(files[0]["setups"].as_array().unwrap().len(), 2);
     assert_eq!(files[1]["setups"][0]["points"], 30571);
     assert_eq!(files[2]["setups"][0]["images"], 4);
-    assert_eq!(files[2]["images"].as_array().unwrap().len(), 4);
+    let images = files[2]["images"].as_array().unwrap();
+    assert_eq!(images.len(), 4);
+    let pinhole = images.iter().find(|i| i["name"] == "pinhole").unwrap();
+    assert_eq!(pinhole["projection"]["model"], "pinhole");
+    assert_eq!(pinhole["projection"]["focal_length"], 123.0);
+    assert_eq!((pinhole["width"].as_u64(), pinhole["height"].as_u64()), (Some(100), Some(100)));
+    assert_eq!(pinhole["pose"]["rotation_xyzw"].as_array().unwrap().len(), 4);
+    assert_eq!(pinhole["setup"], 0);
 }
 
 #[test]

@@ -133,6 +133,13 @@ fn bounds_json(b: &scene::Bounds) -> Value {
     }
 }
 
+fn image_json(im: &scene::ImageInfo) -> Value {
+    let mut v = serde_json::to_value(im).expect("plain data");
+    v["pose"] =
+        json!({"translation": im.pose.translation(), "rotation_xyzw": im.pose.rotation_xyzw()});
+    v
+}
+
 fn inspect(paths: &[PathBuf], as_json: bool, check_crc: bool) -> Result<()> {
     let opts = ReadOptions {
         check_crc,
@@ -186,7 +193,7 @@ fn inspect(paths: &[PathBuf], as_json: bool, check_crc: bool) -> Result<()> {
             "path": f.path().display().to_string(),
             "format": f.format.name(),
             "setups": setups_json,
-            "images": f.images,
+            "images": f.images.iter().map(image_json).collect::<Vec<_>>(),
             "warnings": f.warnings,
         });
         if f.is_mesh {
