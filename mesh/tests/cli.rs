@@ -122,8 +122,14 @@ fn inspect_several_files_and_images() {
     let pinhole = images.iter().find(|i| i["name"] == "pinhole").unwrap();
     assert_eq!(pinhole["projection"]["model"], "pinhole");
     assert_eq!(pinhole["projection"]["focal_length"], 123.0);
-    assert_eq!((pinhole["width"].as_u64(), pinhole["height"].as_u64()), (Some(100), Some(100)));
-    assert_eq!(pinhole["pose"]["rotation_xyzw"].as_array().unwrap().len(), 4);
+    assert_eq!(
+        (pinhole["width"].as_u64(), pinhole["height"].as_u64()),
+        (Some(100), Some(100))
+    );
+    assert_eq!(
+        pinhole["pose"]["rotation_xyzw"].as_array().unwrap().len(),
+        4
+    );
     assert_eq!(pinhole["setup"], 0);
 }
 
