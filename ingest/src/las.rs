@@ -19,10 +19,81 @@ fn map_err(src: &Source, e: las::Error) -> Error {
     }
 }
 
+/// Walk the header's (extended) variable-length records and check that each
+/// fits in the file, before the `las` crate allocates by their lengths (an
+/// EVLR length is a u64: found by fuzzing).
+fn check_records(src: &Source) -> Result<()> {
+    let len = src.len()?;
+    let bad = |d: String| Error::malformed(src.path(), FORMAT, d);
+    let head = src.head(375)?;
+    if head.len() < 227 {
+        return Err(bad(format!(
+            "header is {} bytes, at least 227 expected",
+            head.len()
+        )));
+    }
+    let u16_at = |b: &[u8], o: usize| u16::from_le_bytes([b[o], b[o + 1]]) as u64;
+    let u32_at =
+        |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().expect("4 bytes")) as u64;
+    let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().expect("8 bytes"));
+    let header_size = u16_at(&head, 94);
+    let n_vlrs = u32_at(&head, 100);
+    let mut r = src.open()?;
+    let mut read_at = |pos: u64, buf: &mut [u8]| -> Result<()> {
+        use std::io::{Read, Seek, SeekFrom};
+        r.seek(SeekFrom::Start(pos))
+            .map_err(|e| Error::io(src.path(), e))?;
+        r.read_exact(buf).map_err(|_| {
+            bad(format!(
+                "record header at byte {pos} runs past the end of the file"
+            ))
+        })
+    };
+    let mut pos = header_size;
+    for i in 0..n_vlrs {
+        let mut h = [0u8; 54];
+        if pos + 54 > len {
+            return Err(bad(format!(
+                "header claims {n_vlrs} VLRs, VLR {i} starts past the end of the file"
+            )));
+        }
+        read_at(pos, &mut h)?;
+        pos += 54 + u16_at(&h, 52);
+    }
+    if pos > len {
+        return Err(bad("the VLRs run past the end of the file".into()));
+    }
+    let (major, minor) = (head[24], head[25]);
+    if (major, minor) >= (1, 4) && head.len() >= 247 {
+        let mut pos = u64_at(&head, 235);
+        let n = u32_at(&head, 243);
+        for i in 0..n {
+            let mut h = [0u8; 60];
+            if pos.checked_add(60).is_none_or(|e| e > len) {
+                return Err(bad(format!(
+                    "header claims {n} EVLRs, EVLR {i} starts past the end of the file"
+                )));
+            }
+            read_at(pos, &mut h)?;
+            let l = u64_at(&h, 52);
+            pos = match pos.checked_add(60).and_then(|p| p.checked_add(l)) {
+                Some(p) if p <= len => p,
+                _ => {
+                    return Err(bad(format!(
+                        "EVLR {i} claims {l} bytes, more than the file holds"
+                    )))
+                }
+            };
+        }
+    }
+    Ok(())
+}
+
 fn open(src: &Source) -> Result<las::Reader> {
     if src.is_empty()? {
         return Err(Error::new(src.path(), ErrorKind::Empty));
     }
+    check_records(src)?;
     let reader = las::Reader::new(src.open()?).map_err(|e| map_err(src, e))?;
     let h = reader.header();
     let fmt = h.point_format();

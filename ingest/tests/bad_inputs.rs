@@ -201,3 +201,28 @@ fn invalid_e57_headers() {
     let e = read_all(&fixture("e57/self_InvalidCVHeader.e57")).unwrap_err();
     assert_names_file(&e, "self_InvalidCVHeader.e57");
 }
+
+#[test]
+fn las_record_lengths_are_checked_before_allocation() {
+    // Found by fuzzing: a LAS 1.4 header whose EVLR claims ~2^54 bytes made
+    // the las crate allocate that much.
+    let mut las = std::fs::read(fixture("las/1.2-with-color.las")).unwrap();
+    las[25] = 4; // version 1.4
+    let n = las.len() as u64;
+    las.resize(las.len().max(400), 0);
+    las[235..243].copy_from_slice(&(n - 70).to_le_bytes());
+    las[243..247].copy_from_slice(&1u32.to_le_bytes());
+    let evlr = (n - 70) as usize + 52;
+    las[evlr..evlr + 8].copy_from_slice(&0x3f80_0000_0000_0000u64.to_le_bytes());
+    let d = tempfile::tempdir().unwrap();
+    let p = write(d.path(), "evlr.las", &las);
+    let e = read_all(&p).unwrap_err();
+    assert!(e.to_string().contains("EVLR 0 claims"), "{e}");
+    // The fuzzer's own input.
+    let p = write(
+        d.path(),
+        "crash.las",
+        include_bytes!("fixtures/las_evlr_crash.bin"),
+    );
+    assert!(read_all(&p).is_err());
+}
