@@ -298,3 +298,85 @@ fn base64(data: &[u8]) -> String {
     }
     s
 }
+
+#[test]
+fn glb_written_by_scene_reads_back() {
+    // scene::glb writes, our reader (through the gltf crate) reads.
+    let mut tex = image::RgbaImage::from_pixel(2, 2, image::Rgba([10, 20, 30, 255]));
+    tex.put_pixel(1, 0, image::Rgba([200, 0, 0, 255]));
+    let mesh = scene::Mesh {
+        positions: vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ],
+        normals: vec![[0.0, 0.0, 1.0]; 4],
+        uvs: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]],
+        colors: vec![
+            [255, 0, 0, 255],
+            [0, 255, 0, 255],
+            [0, 0, 255, 255],
+            [9, 9, 9, 255],
+        ],
+        triangles: vec![[0, 1, 2], [0, 2, 3], [1, 2, 3]],
+        triangle_material: vec![1, 0, 1],
+        materials: vec![
+            scene::Material {
+                name: "plain".into(),
+                base_color: [0.5, 0.5, 0.5, 1.0],
+                texture: None,
+            },
+            scene::Material {
+                name: "tex".into(),
+                base_color: [1.0; 4],
+                texture: Some(scene::Texture {
+                    source: "t".into(),
+                    image: tex,
+                }),
+            },
+        ],
+        up: Some(scene::UpAxis::Y),
+        ..Default::default()
+    };
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("w.glb");
+    scene::glb::write_glb(&p, &mesh).unwrap();
+    let (m, _) = read_mesh(&p).unwrap();
+    // Triangles regroup by material: material 0's first, then material 1's.
+    assert_eq!(m.triangles.len(), 3);
+    let tris: Vec<([u32; 3], u32)> = m
+        .triangles
+        .iter()
+        .copied()
+        .zip(m.triangle_material.iter().copied())
+        .collect();
+    let pos = |t: [u32; 3]| t.map(|i| m.positions[i as usize]);
+    let want = |t: [u32; 3]| t.map(|i| mesh.positions[i as usize]);
+    assert!(tris
+        .iter()
+        .any(|&(t, mat)| pos(t) == want([0, 2, 3]) && m.materials[mat as usize].name == "plain"));
+    assert!(tris
+        .iter()
+        .any(|&(t, mat)| pos(t) == want([1, 2, 3]) && m.materials[mat as usize].name == "tex"));
+    let tm = m.materials.iter().find(|x| x.name == "tex").unwrap();
+    assert_eq!(
+        tm.texture.as_ref().unwrap().image.get_pixel(1, 0).0,
+        [200, 0, 0, 255]
+    );
+    assert_eq!(
+        m.materials
+            .iter()
+            .find(|x| x.name == "plain")
+            .unwrap()
+            .base_color,
+        [0.5, 0.5, 0.5, 1.0]
+    );
+    assert!(m.colors.contains(&[9, 9, 9, 255]));
+    // Z-up meshes are refused rather than written sideways.
+    let z = scene::Mesh {
+        up: Some(scene::UpAxis::Z),
+        ..mesh
+    };
+    assert!(scene::glb::glb_bytes(&z).is_err());
+}

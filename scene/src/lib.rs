@@ -3,8 +3,10 @@
 //! types; none of them does I/O on scanner formats (that is `ingest`).
 
 pub mod frame;
+pub mod glb;
 pub mod mesh;
 pub mod output;
+pub mod ply;
 pub mod points;
 pub mod pose;
 
