@@ -243,7 +243,6 @@ pub fn stream_reference(
     let mut bounds = Bounds::EMPTY;
     let chunk_size = chunk_size.max(1);
     let mut chunk = PointChunk::with_capacity(setup as u32, fields, chunk_size);
-    let consumer = |e: String| Error::new(src.path(), ErrorKind::Consumer(e));
     for p in iter {
         let p = p.map_err(|e| map_err(src, e))?;
         let (x, y, z) = match p.cartesian {
@@ -289,15 +288,11 @@ pub fn stream_reference(
             ]);
         }
         if chunk.len() >= chunk_size {
-            stats.valid += chunk.len() as u64;
-            sink(&chunk).map_err(consumer)?;
+            stats.deliver(src.path(), &chunk, sink)?;
             chunk.clear();
         }
     }
-    if !chunk.is_empty() {
-        stats.valid += chunk.len() as u64;
-        sink(&chunk).map_err(consumer)?;
-    }
+    stats.deliver(src.path(), &chunk, sink)?;
     stats.dropped = dropped;
     stats.bounds = bounds;
     Ok(stats)

@@ -320,30 +320,26 @@ pub fn stream(
     let mut pages = Pages::new(src.open()?, page_size).map_err(|e| Error::io(path, e))?;
     let proto = &pc.prototype;
     let find = |n: RecordName| proto.iter().position(|r| r.name == n);
-    let xyz = match (
-        find(RecordName::CartesianX),
-        find(RecordName::CartesianY),
-        find(RecordName::CartesianZ),
-    ) {
+    // A coordinate or colour triple is usable only when all three fields exist.
+    let triple = |a, b, c| match (find(a), find(b), find(c)) {
         (Some(a), Some(b), Some(c)) => Some([a, b, c]),
         _ => None,
     };
-    let sph = match (
-        find(RecordName::SphericalRange),
-        find(RecordName::SphericalAzimuth),
-        find(RecordName::SphericalElevation),
-    ) {
-        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
-        _ => None,
-    };
-    let rgb = match (
-        find(RecordName::ColorRed),
-        find(RecordName::ColorGreen),
-        find(RecordName::ColorBlue),
-    ) {
-        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
-        _ => None,
-    };
+    let xyz = triple(
+        RecordName::CartesianX,
+        RecordName::CartesianY,
+        RecordName::CartesianZ,
+    );
+    let sph = triple(
+        RecordName::SphericalRange,
+        RecordName::SphericalAzimuth,
+        RecordName::SphericalElevation,
+    );
+    let rgb = triple(
+        RecordName::ColorRed,
+        RecordName::ColorGreen,
+        RecordName::ColorBlue,
+    );
     let cart_state = find(RecordName::CartesianInvalidState);
     let sph_state = find(RecordName::SphericalInvalidState);
     let inten = find(RecordName::Intensity);
@@ -412,7 +408,6 @@ pub fn stream(
     let mut remaining = pc.records;
     let mut sizes = Vec::new();
     let mut buf = Vec::new();
-    let consumer = |e: String| Error::new(path, ErrorKind::Consumer(e));
     while remaining > 0 {
         let start = pages.pos;
         let mut h = [0u8; 4];
@@ -544,16 +539,12 @@ pub fn stream(
                 chunk.row_column.push([rc(row_k), rc(column_k)]);
             }
             if chunk.len() >= chunk_size {
-                stats.valid += chunk.len() as u64;
-                sink(&chunk).map_err(consumer)?;
+                stats.deliver(path, &chunk, sink)?;
                 chunk.clear();
             }
         }
     }
-    if !chunk.is_empty() {
-        stats.valid += chunk.len() as u64;
-        sink(&chunk).map_err(consumer)?;
-    }
+    stats.deliver(path, &chunk, sink)?;
     stats.dropped = dropped;
     stats.bounds = bounds;
     Ok(stats)

@@ -194,10 +194,7 @@ pub fn stream(
                     .push([c.red, c.green, c.blue].map(|v| ((v as u32) >> shift).min(255) as u8));
             }
         }
-        stats.valid += chunk.len() as u64;
-        if !chunk.is_empty() {
-            sink(&chunk).map_err(|e| Error::new(src.path(), ErrorKind::Consumer(e)))?;
-        }
+        stats.deliver(src.path(), &chunk, sink)?;
     }
     stats.dropped = dropped;
     stats.bounds = bounds;

@@ -187,6 +187,22 @@ pub struct SetupStats {
     pub bounds: Bounds,
 }
 
+impl SetupStats {
+    /// Hand a chunk to the consumer and count it; empty chunks are not sent.
+    pub(crate) fn deliver(
+        &mut self,
+        path: &Path,
+        chunk: &PointChunk,
+        sink: &mut Sink<'_>,
+    ) -> Result<()> {
+        if chunk.is_empty() {
+            return Ok(());
+        }
+        self.valid += chunk.len() as u64;
+        sink(chunk).map_err(|e| Error::new(path, ErrorKind::Consumer(e)))
+    }
+}
+
 enum Inner {
     E57(e57::E57Index),
     Text(Vec<textscan::LineRun>),

@@ -686,10 +686,7 @@ pub fn stream(
                 chunk.instance.push(r[k] as i32);
             }
         }
-        stats.valid += chunk.len() as u64;
-        if !chunk.is_empty() {
-            sink(&chunk).map_err(|e| Error::new(src.path(), ErrorKind::Consumer(e)))?;
-        }
+        stats.deliver(src.path(), &chunk, sink)?;
     }
     stats.dropped = dropped;
     stats.bounds = bounds;

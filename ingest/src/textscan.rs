@@ -1,7 +1,7 @@
 //! The shared point-line parser of PTX and PTS: blocks of lines parsed in
 //! parallel, delivered to the consumer in file order.
 
-use crate::error::{Error, ErrorKind, Result};
+use crate::error::{Error, Result};
 use crate::lines::{lines, LineBlocks};
 use crate::source::Source;
 use crate::text::parse_numbers;
@@ -212,12 +212,9 @@ pub fn stream(src: &Source, run: &LineRun, setup: u32, sink: &mut Sink<'_>) -> R
                     .collect();
             }
             line_base += p.lines;
-            stats.valid += p.chunk.len() as u64;
             stats.dropped.add(&p.dropped);
             stats.bounds.merge(&p.bounds);
-            if !p.chunk.is_empty() {
-                sink(&p.chunk).map_err(|e| Error::new(path, ErrorKind::Consumer(e)))?;
-            }
+            stats.deliver(path, &p.chunk, sink)?;
         }
     }
     if line_base != run.lines {
