@@ -204,6 +204,7 @@ pub fn stream(
     src: &Source,
     idx: &E57Index,
     setup: usize,
+    setup_id: u32,
     chunk_size: usize,
     sink: &mut Sink<'_>,
 ) -> Result<SetupStats> {
@@ -213,7 +214,7 @@ pub fn stream(
         &idx.pointclouds[setup],
         idx.page_size,
         info,
-        setup as u32,
+        setup_id,
         chunk_size,
         sink,
     )
@@ -225,6 +226,7 @@ pub fn stream_reference(
     src: &Source,
     idx: &E57Index,
     setup: usize,
+    setup_id: u32,
     chunk_size: usize,
     sink: &mut Sink<'_>,
 ) -> Result<SetupStats> {
@@ -242,7 +244,7 @@ pub fn stream_reference(
     let mut dropped = DropCounts::default();
     let mut bounds = Bounds::EMPTY;
     let chunk_size = chunk_size.max(1);
-    let mut chunk = PointChunk::with_capacity(setup as u32, fields, chunk_size);
+    let mut chunk = PointChunk::with_capacity(setup_id, fields, chunk_size);
     for p in iter {
         let p = p.map_err(|e| map_err(src, e))?;
         let (x, y, z) = match p.cartesian {

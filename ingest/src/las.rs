@@ -138,6 +138,7 @@ pub fn index(src: &Source) -> Result<SetupInfo> {
 pub fn stream(
     src: &Source,
     info: &SetupInfo,
+    setup_id: u32,
     chunk_size: usize,
     sink: &mut Sink<'_>,
 ) -> Result<SetupStats> {
@@ -166,7 +167,7 @@ pub fn stream(
             ));
         }
         read += got;
-        let mut chunk = PointChunk::with_capacity(0, fields, got as usize);
+        let mut chunk = PointChunk::with_capacity(setup_id, fields, got as usize);
         let shift = *color_shift.get_or_insert_with(|| {
             let max = pd.rgb().map_or(0, |it| {
                 it.map(|(r, g, b)| r.max(g).max(b)).max().unwrap_or(0)

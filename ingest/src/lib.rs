@@ -308,21 +308,12 @@ impl ScanFile {
         opts: &ReadOptions,
         sink: &mut Sink<'_>,
     ) -> Result<SetupStats> {
-        let mut relabel = |c: &PointChunk| -> std::result::Result<(), String> {
-            if c.setup == setup_id {
-                sink(c)
-            } else {
-                let mut c = c.clone();
-                c.setup = setup_id;
-                sink(&c)
-            }
-        };
         let src = &self.source;
         match &self.inner {
-            Inner::E57(idx) => e57::stream(src, idx, index, opts.chunk_size, &mut relabel),
-            Inner::Text(runs) => textscan::stream(src, &runs[index], setup_id, &mut relabel),
-            Inner::Las => las::stream(src, &self.setups[0], opts.chunk_size, &mut relabel),
-            Inner::Ply(idx) => ply::stream(src, idx, opts.chunk_size, &mut relabel),
+            Inner::E57(idx) => e57::stream(src, idx, index, setup_id, opts.chunk_size, sink),
+            Inner::Text(runs) => textscan::stream(src, &runs[index], setup_id, sink),
+            Inner::Las => las::stream(src, &self.setups[0], setup_id, opts.chunk_size, sink),
+            Inner::Ply(idx) => ply::stream(src, idx, setup_id, opts.chunk_size, sink),
             Inner::Mesh => Err(Error::new(
                 self.path(),
                 ErrorKind::Unsupported("a mesh file has no scan setups".into()),

@@ -582,6 +582,7 @@ fn intensity_mapper(s: Scalar, first: &[f64]) -> impl Fn(f64) -> f32 {
 pub fn stream(
     src: &Source,
     idx: &PlyIndex,
+    setup_id: u32,
     chunk_size: usize,
     sink: &mut Sink<'_>,
 ) -> Result<SetupStats> {
@@ -662,7 +663,7 @@ pub fn stream(
                 255.0 / s.int_max()
             }
         });
-        let mut chunk = PointChunk::with_capacity(0, fields, n);
+        let mut chunk = PointChunk::with_capacity(setup_id, fields, n);
         for r in rows.chunks_exact(np) {
             let p = [r[layout.xyz[0]], r[layout.xyz[1]], r[layout.xyz[2]]];
             if !p.iter().all(|v| v.is_finite()) {

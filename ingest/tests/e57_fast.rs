@@ -27,8 +27,8 @@ fn assert_same(path: &std::path::Path) -> usize {
     let idx = index(&src, false).unwrap();
     let mut n = 0;
     for s in 0..idx.setups.len() {
-        let fast = collect(|sink| stream(&src, &idx, s, 1000, sink));
-        let reference = collect(|sink| stream_reference(&src, &idx, s, 1000, sink));
+        let fast = collect(|sink| stream(&src, &idx, s, s as u32, 1000, sink));
+        let reference = collect(|sink| stream_reference(&src, &idx, s, s as u32, 1000, sink));
         match (fast, reference) {
             (Ok((a, sa)), Ok((b, sb))) => {
                 let name = path.display();
