@@ -171,7 +171,7 @@ pub fn build_cloud(
 
     let results = for_each_setup_parallel(files, &setups, |file, r| {
         let mut product = match voxel {
-            Some(size) => Product::Grid(VoxelGrid::new(size, [0.0; 3])),
+            Some(size) => Product::Grid(VoxelGrid::centred(size)),
             None => Product::Spill(spill_dir.path().join(format!("{}.bin", r.id)), 0),
         };
         let mut spill = match &product {
@@ -248,7 +248,7 @@ pub fn build_cloud(
     let (count, points): (u64, Box<dyn Iterator<Item = std::io::Result<CloudPoint>>>) = match voxel
     {
         Some(size) => {
-            let mut merged = VoxelGrid::new(size, [0.0; 3]);
+            let mut merged = VoxelGrid::centred(size);
             for p in products {
                 if let Product::Grid(g) = p {
                     merged.merge(g);

@@ -1,5 +1,10 @@
 //! Geometry processing from registered scans to scene products. For now: the
-//! merged, registered, optionally voxel-down-sampled cloud (`scan2scene cloud`).
+//! merged, registered, optionally voxel-down-sampled cloud (`scan2scene cloud`),
+//! and the first cleaning stages of `scan2scene build` (outlier removal and
+//! normals, with Open3D's definitions).
 
+pub mod clean;
 pub mod cloud;
+pub mod neighbours;
+pub mod normals;
 pub mod voxel;

@@ -35,6 +35,15 @@ impl VoxelGrid {
         }
     }
 
+    /// Voxel centres on multiples of `size`. Why not corners: surfaces built
+    /// on round coordinates (virtual buildings, CAD) would straddle voxel
+    /// faces and double the count (3.37 M vs 2.42 M voxels measured on a
+    /// virtual scan); Open3D avoids this by anchoring at min − size/2, which
+    /// a stream cannot know up front.
+    pub fn centred(size: f64) -> Self {
+        Self::new(size, [-size / 2.0; 3])
+    }
+
     #[inline]
     pub fn key(&self, p: [f64; 3]) -> [i64; 3] {
         [0, 1, 2].map(|k| ((p[k] - self.origin[k]) / self.size).floor() as i64)

@@ -260,12 +260,12 @@ fn voxel_down_sampling_is_deterministic_across_thread_counts() {
         outputs.push(std::fs::read(&out).unwrap());
     }
     assert_eq!(outputs[0], outputs[1]);
-    // No two output points share a 2 m voxel... of the grid anchored at the offset.
+    // No two output points share a 2 m voxel of the grid centred on the offset.
     let pts = read_points(&d.path().join("v1.ply"));
     let mut keys: Vec<[i64; 3]> = pts
         .positions
         .iter()
-        .map(|p| p.map(|v| (v / 2.0).floor() as i64))
+        .map(|p| p.map(|v| ((v + 1.0) / 2.0).floor() as i64))
         .collect();
     keys.sort();
     keys.dedup();
