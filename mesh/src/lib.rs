@@ -3,6 +3,7 @@
 //! and the first cleaning stages of `scan2scene build` (outlier removal and
 //! normals, with Open3D's definitions).
 
+pub mod carve;
 pub mod clean;
 pub mod cloud;
 pub mod neighbours;
