@@ -21,7 +21,9 @@ fn people_are_carved_and_the_building_is_not() {
     let truth: Value =
         serde_json::from_slice(&std::fs::read(d.path().join("truth/truth.json")).unwrap()).unwrap();
     let f = ScanFile::open(d.path().join("scans.e57"), &ReadOptions::default()).unwrap();
-    let mut clouds: Vec<(Vec<[f32; 3]>, Vec<bool>, [f64; 3])> = Vec::new();
+    // Per setup: points, whether each hit a person, scanner origin.
+    type Labelled = (Vec<[f32; 3]>, Vec<bool>, [f64; 3]);
+    let mut clouds: Vec<Labelled> = Vec::new();
     for (i, t) in truth["setups"].as_array().unwrap().iter().enumerate() {
         let rows = t["rows"].as_u64().unwrap();
         let runs: Vec<(u64, u64)> = t["people_runs"]
