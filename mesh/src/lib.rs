@@ -3,9 +3,12 @@
 //! and the first cleaning stages of `scan2scene build` (outlier removal and
 //! normals, with Open3D's definitions).
 
+pub mod build;
 pub mod carve;
 pub mod clean;
 pub mod cloud;
 pub mod neighbours;
 pub mod normals;
+pub mod quality;
+pub mod tsdf;
 pub mod voxel;

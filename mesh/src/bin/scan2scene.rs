@@ -36,6 +36,31 @@ enum Command {
         #[arg(long)]
         check_crc: bool,
     },
+    /// Reconstruct a vertex-coloured glb scene folder from scans (first version).
+    Build {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Scene folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "scene")]
+        name: String,
+        /// Down-sampling voxel in metres.
+        #[arg(long, default_value_t = 0.01)]
+        voxel: f64,
+        /// TSDF grid spacing in metres.
+        #[arg(long, default_value_t = 0.02)]
+        tsdf_voxel: f64,
+        /// TSDF truncation in metres.
+        #[arg(long, default_value_t = 0.06)]
+        truncation: f64,
+        /// Skip free-space carving of moving things.
+        #[arg(long)]
+        no_carve: bool,
+        /// A JSON summary on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Merge every setup into one registered cloud in the scene frame (Y-up).
     Cloud {
         #[arg(required = true)]
@@ -93,6 +118,50 @@ fn run(cli: Cli) -> Result<()> {
             json,
             check_crc,
         } => inspect(&files, json, check_crc),
+        Command::Build {
+            files,
+            out,
+            name,
+            voxel,
+            tsdf_voxel,
+            truncation,
+            no_carve,
+            json,
+        } => {
+            for (what, v) in [
+                ("--voxel", voxel),
+                ("--tsdf-voxel", tsdf_voxel),
+                ("--truncation", truncation),
+            ] {
+                anyhow::ensure!(
+                    v.is_finite() && v > 0.0,
+                    "{what} must be a positive length in metres, got {v}"
+                );
+            }
+            let params = mesh::build::BuildParams {
+                name,
+                voxel,
+                tsdf_voxel,
+                truncation,
+                carve_bin_deg: if no_carve { None } else { Some(0.25) },
+                ..Default::default()
+            };
+            let report = mesh::build::build(&files, &out, &params)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                eprintln!(
+                    "{}: {} vertices, {} triangles from {} setups ({} points, {} carved)",
+                    out.display(),
+                    report.vertices,
+                    report.triangles,
+                    report.setups,
+                    report.points_in,
+                    report.carved
+                );
+            }
+            Ok(())
+        }
         Command::Cloud {
             files,
             out,

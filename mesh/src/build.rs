@@ -1,0 +1,274 @@
+//! `scan2scene build`, first version: scans → per-setup voxel clouds →
+//! free-space carving of moving things → TSDF fusion along each setup's
+//! rays → marching tetrahedra → a vertex-coloured, Y-up glb scene folder.
+//!
+//! Not yet (issue 4): statistical outlier removal in the chain, mesh
+//! clean-up and simplification, UV atlas textures, semantics, preview.
+
+use crate::carve::{carve, CarveParams, SetupCloud};
+use crate::tsdf::{Tsdf, TsdfParams};
+use crate::voxel::VoxelGrid;
+use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanSet};
+use scene::{scan_to_scene, Material, Mesh, PointChunk, UpAxis};
+use serde_json::json;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BuildParams {
+    pub name: String,
+    /// Down-sampling voxel (m).
+    pub voxel: f64,
+    pub tsdf_voxel: f64,
+    pub truncation: f64,
+    pub min_weight: f32,
+    /// Angular bin of the carving range images (degrees); `None`: no carving.
+    pub carve_bin_deg: Option<f64>,
+}
+
+impl Default for BuildParams {
+    fn default() -> Self {
+        Self {
+            name: "scene".into(),
+            voxel: 0.01,
+            tsdf_voxel: 0.02,
+            truncation: 0.06,
+            min_weight: 2.0,
+            carve_bin_deg: Some(0.25),
+        }
+    }
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BuildReport {
+    pub setups: usize,
+    pub points_in: u64,
+    pub after_voxel: u64,
+    pub carved: u64,
+    pub tsdf_grid_points: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+    pub offset_file: [f64; 3],
+    /// Seconds per stage (kept out of scene.json so reruns give the same bytes).
+    pub timings: Vec<(String, f64)>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error(transparent)]
+    Ingest(#[from] ingest::Error),
+    #[error("{0}")]
+    Input(String),
+    #[error("{}: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+}
+
+struct SetupPoints {
+    origin: [f64; 3],
+    points: Vec<[f32; 3]>,
+    colors: Vec<[u8; 3]>,
+}
+
+/// A stable 64-bit FNV-1a content hash for scene.json's input list.
+fn file_hash(path: &Path) -> Result<String, BuildError> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)
+        .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?;
+    let mut h: u64 = 0xcbf29ce484222325;
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f
+            .read(&mut buf)
+            .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?;
+        if n == 0 {
+            break;
+        }
+        for &b in &buf[..n] {
+            h = (h ^ b as u64).wrapping_mul(0x100000001b3);
+        }
+    }
+    Ok(format!("fnv1a64:{h:016x}"))
+}
+
+pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildReport, BuildError> {
+    let mut timings = Vec::new();
+    let mut t = Instant::now();
+    let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
+        timings.push((name.to_string(), t.elapsed().as_secs_f64()));
+        t = Instant::now();
+    };
+    let opts = ReadOptions::default();
+    let set = ScanSet::open(inputs, &opts)?;
+    let offset = set.offset;
+    let refs = all_setups(&set.files);
+    if refs.is_empty() {
+        return Err(BuildError::Input("no scan setups in the inputs".into()));
+    }
+    // Per setup, a voxel cloud relative to the offset (file axes, Z-up).
+    let clouds: Vec<(SetupPoints, u64)> = for_each_setup_parallel(&set.files, &refs, |f, r| {
+        let mut grid = VoxelGrid::centred(p.voxel);
+        let mut n = 0u64;
+        f.read_setup(r.setup, r.id, &opts, &mut |c: &PointChunk| {
+            n += c.len() as u64;
+            for i in 0..c.len() {
+                let q = c.positions[i];
+                grid.add(
+                    [q[0] - offset[0], q[1] - offset[1], q[2] - offset[2]],
+                    0.0,
+                    c.color.get(i).copied().unwrap_or([180; 3]),
+                    r.id,
+                );
+            }
+            Ok(())
+        })?;
+        let o = f.setups[r.setup].pose.translation();
+        let cents = grid.centroids();
+        Ok((
+            SetupPoints {
+                origin: [o[0] - offset[0], o[1] - offset[1], o[2] - offset[2]],
+                points: cents.iter().map(|c| c.0.map(|v| v as f32)).collect(),
+                colors: cents.iter().map(|c| c.2).collect(),
+            },
+            n,
+        ))
+    })
+    .into_iter()
+    .collect::<ingest::Result<_>>()?;
+    let points_in: u64 = clouds.iter().map(|c| c.1).sum();
+    let mut clouds: Vec<SetupPoints> = clouds.into_iter().map(|c| c.0).collect();
+    let after_voxel: u64 = clouds.iter().map(|c| c.points.len() as u64).sum();
+    if after_voxel < 100 {
+        return Err(BuildError::Input(format!(
+            "{} points after down-sampling: too few to build a surface",
+            after_voxel
+        )));
+    }
+    lap("read+voxel", &mut timings);
+
+    let mut carved = 0u64;
+    if let (Some(bin), true) = (p.carve_bin_deg, clouds.len() > 1) {
+        let views: Vec<SetupCloud> = clouds
+            .iter()
+            .map(|c| SetupCloud {
+                origin: c.origin,
+                points: &c.points,
+            })
+            .collect();
+        let keep = carve(
+            &views,
+            &CarveParams {
+                bin: bin.to_radians(),
+                ..Default::default()
+            },
+        )
+        .keep;
+        for (c, k) in clouds.iter_mut().zip(keep) {
+            carved += k.iter().filter(|&&x| !x).count() as u64;
+            c.points = crate::clean::apply(&c.points, &k);
+            c.colors = crate::clean::apply(&c.colors, &k);
+        }
+        lap("carve", &mut timings);
+    }
+
+    let mut tsdf = Tsdf::new(TsdfParams {
+        voxel: p.tsdf_voxel,
+        truncation: p.truncation,
+        min_weight: p.min_weight,
+    });
+    for c in &clouds {
+        tsdf.integrate(c.origin, &c.points, &c.colors);
+    }
+    lap("tsdf", &mut timings);
+    let surface = tsdf.extract();
+    lap("extract", &mut timings);
+    if surface.triangles.is_empty() {
+        return Err(BuildError::Input(
+            "no surface could be extracted (too few overlapping observations)".into(),
+        ));
+    }
+    let mesh = Mesh {
+        positions: surface
+            .positions
+            .iter()
+            .map(|q| scan_to_scene([q[0] as f64, q[1] as f64, q[2] as f64]).map(|v| v as f32))
+            .collect(),
+        colors: surface
+            .colors
+            .iter()
+            .map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        triangles: surface.triangles.clone(),
+        materials: vec![Material {
+            name: "scan".into(),
+            base_color: [1.0; 4],
+            texture: None,
+        }],
+        offset: scan_to_scene(offset),
+        up: Some(UpAxis::Y),
+        ..Default::default()
+    };
+    // Everything is written into a temporary folder beside `out`, then renamed.
+    let parent = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| BuildError::Write {
+        path: parent.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let tmp = tempfile::Builder::new()
+        .prefix(".scan2scene-build-")
+        .tempdir_in(parent)
+        .map_err(|e| BuildError::Write {
+            path: out.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    let werr = |path: &Path, message: String| BuildError::Write {
+        path: path.to_path_buf(),
+        message,
+    };
+    let glb = tmp.path().join(format!("{}.glb", p.name));
+    scene::glb::write_glb(&glb, &mesh).map_err(|m| werr(&glb, m))?;
+    let mut inputs_json = Vec::new();
+    for i in inputs {
+        inputs_json.push(json!({"path": i.display().to_string(), "hash": file_hash(i)?}));
+    }
+    let scene_json = json!({
+        "tool": format!("scan2scene {}", env!("CARGO_PKG_VERSION")),
+        "name": p.name,
+        "inputs": inputs_json,
+        "parameters": p,
+        "glb": format!("{}.glb", p.name),
+        "frame": {"up": [0, 1, 0], "front": [0, 0, -1], "units": "metres"},
+        "habitat_stage": {"up": [0, 1, 0], "front": [0, 0, -1]},
+        "offset_scene": scan_to_scene(offset),
+        "offset_file": offset,
+        "transform_file_to_scene": scene::SCAN_TO_SCENE,
+        "setups": refs.len(),
+        "vertices": mesh.positions.len(),
+        "triangles": mesh.triangles.len(),
+    });
+    let sj = tmp.path().join("scene.json");
+    let mut f = scene::output::AtomicFile::create(&sj).map_err(|e| werr(&sj, e.to_string()))?;
+    serde_json::to_writer_pretty(&mut f, &scene_json).map_err(|e| werr(&sj, e.to_string()))?;
+    f.write_all(b"\n").map_err(|e| werr(&sj, e.to_string()))?;
+    f.commit().map_err(|e| werr(&sj, e.to_string()))?;
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| werr(out, e.to_string()))?;
+    }
+    let kept = tmp.keep();
+    std::fs::rename(&kept, out).map_err(|e| werr(out, e.to_string()))?;
+    lap("write", &mut timings);
+    Ok(BuildReport {
+        setups: refs.len(),
+        points_in,
+        after_voxel,
+        carved,
+        tsdf_grid_points: tsdf.len(),
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        offset_file: offset,
+        timings,
+    })
+}

@@ -1,0 +1,99 @@
+//! `scan2scene build` end to end on a virtual scan, measured against its truth.
+
+use ingest::{ReadOptions, ScanFile};
+use mesh::build::{build, BuildParams};
+use std::path::PathBuf;
+
+fn truth_points(dir: &std::path::Path) -> Vec<[f32; 3]> {
+    let vis = ScanFile::open(dir.join("truth/visible.ply"), &ReadOptions::default()).unwrap();
+    let mut pts = Vec::new();
+    vis.read_setup(0, 0, &ReadOptions::default(), &mut |c| {
+        pts.extend(c.positions.iter().map(|p| p.map(|v| v as f32)));
+        Ok(())
+    })
+    .unwrap();
+    pts
+}
+
+#[test]
+fn a_virtual_house_is_reconstructed_within_2_cm() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = scans::Config {
+        seed: 8,
+        rooms: 4,
+        setups: None,
+        resolution_mm: 40.0,
+        people: 1,
+        ptx: false,
+        truth_density: 400.0,
+    };
+    scans::run(&cfg, d.path(), &|_| {}, &|_| {}).unwrap();
+    let out = d.path().join("scene");
+    let params = BuildParams {
+        name: "house".into(),
+        ..Default::default()
+    };
+    let report = build(&[d.path().join("scans.e57")], &out, &params).unwrap();
+    assert_eq!(report.setups, 4);
+    assert!(report.triangles > 100_000, "{}", report.triangles);
+    let (ours, _) = ingest::read_mesh(out.join("house.glb")).unwrap();
+    assert_eq!(ours.triangles.len(), report.triangles);
+    assert_eq!(ours.colors.len(), ours.positions.len());
+    let (truth, _) = ingest::read_mesh(d.path().join("truth/mesh.glb")).unwrap();
+    let f = mesh::quality::fscore(
+        (&ours.positions, &ours.triangles),
+        (&truth.positions, &truth.triangles),
+        &truth_points(d.path()),
+        &[0.01, 0.02],
+    );
+    eprintln!("{f:?}");
+    assert!(f[1].f >= 0.95, "F at 2 cm: {:?}", f[1]);
+    assert!(f[0].f >= 0.9, "F at 1 cm: {:?}", f[0]);
+    // The scene folder says where it came from and how to load it in Habitat.
+    let sj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("scene.json")).unwrap()).unwrap();
+    assert_eq!(sj["glb"], "house.glb");
+    assert_eq!(sj["habitat_stage"]["up"], serde_json::json!([0, 1, 0]));
+    assert!(sj["inputs"][0]["hash"]
+        .as_str()
+        .unwrap()
+        .starts_with("fnv1a64:"));
+
+    // Same inputs, same bytes.
+    let again = d.path().join("scene2");
+    build(&[d.path().join("scans.e57")], &again, &params).unwrap();
+    for f in ["house.glb", "scene.json"] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(again.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn bad_inputs_leave_no_scene_folder() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("scene");
+    let missing = build(
+        &[PathBuf::from("/nonexistent/scan.e57")],
+        &out,
+        &BuildParams::default(),
+    )
+    .unwrap_err();
+    assert!(
+        missing.to_string().contains("/nonexistent/scan.e57"),
+        "{missing}"
+    );
+    // A handful of points cannot make a surface.
+    let few = d.path().join("few.pts");
+    std::fs::write(&few, "3\n0 0 0 0\n1 0 0 0\n0 1 0 0\n").unwrap();
+    let e = build(&[few], &out, &BuildParams::default()).unwrap_err();
+    assert!(e.to_string().contains("too few"), "{e}");
+    assert!(!out.exists());
+    let left: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "no temporary folders left: {left:?}");
+}
