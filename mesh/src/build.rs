@@ -1,9 +1,10 @@
 //! `scan2scene build`, first version: scans → per-setup voxel clouds →
 //! free-space carving of moving things → TSDF fusion along each setup's
-//! rays → marching tetrahedra → a vertex-coloured, Y-up glb scene folder.
+//! rays → marching tetrahedra → quadric simplification → a vertex-coloured,
+//! Y-up glb scene folder.
 //!
-//! Not yet (issue 4): statistical outlier removal in the chain, mesh
-//! clean-up and simplification, UV atlas textures, semantics, preview.
+//! Not yet (issue 4): statistical outlier removal in the chain, the rest of
+//! mesh clean-up, UV atlas textures, semantics, preview.
 
 use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
@@ -25,6 +26,7 @@ pub struct BuildParams {
     pub min_weight: f32,
     /// Angular bin of the carving range images (degrees); `None`: no carving.
     pub carve_bin_deg: Option<f64>,
+    pub simplify: crate::simplify::SimplifyParams,
 }
 
 impl Default for BuildParams {
@@ -36,6 +38,7 @@ impl Default for BuildParams {
             truncation: 0.06,
             min_weight: 2.0,
             carve_bin_deg: Some(0.25),
+            simplify: Default::default(),
         }
     }
 }
@@ -47,6 +50,9 @@ pub struct BuildReport {
     pub after_voxel: u64,
     pub carved: u64,
     pub tsdf_grid_points: usize,
+    pub extracted_triangles: usize,
+    /// Largest deviation simplification introduced (metres).
+    pub simplify_error: f32,
     pub vertices: usize,
     pub triangles: usize,
     pub offset_file: [f64; 3],
@@ -180,13 +186,15 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         tsdf.integrate(c.origin, &c.points, &c.colors);
     }
     lap("tsdf", &mut timings);
-    let surface = tsdf.extract();
+    let extracted = tsdf.extract();
     lap("extract", &mut timings);
-    if surface.triangles.is_empty() {
+    if extracted.triangles.is_empty() {
         return Err(BuildError::Input(
             "no surface could be extracted (too few overlapping observations)".into(),
         ));
     }
+    let (surface, simplify_error) = crate::simplify::simplify(&extracted, &p.simplify);
+    lap("simplify", &mut timings);
     let mesh = Mesh {
         positions: surface
             .positions
@@ -266,6 +274,8 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         after_voxel,
         carved,
         tsdf_grid_points: tsdf.len(),
+        extracted_triangles: extracted.triangles.len(),
+        simplify_error,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         offset_file: offset,

@@ -10,5 +10,6 @@ pub mod cloud;
 pub mod neighbours;
 pub mod normals;
 pub mod quality;
+pub mod simplify;
 pub mod tsdf;
 pub mod voxel;

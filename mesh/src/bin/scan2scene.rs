@@ -57,6 +57,12 @@ enum Command {
         /// Skip free-space carving of moving things.
         #[arg(long)]
         no_carve: bool,
+        /// Triangle budget of the simplified mesh.
+        #[arg(long, default_value_t = 1_000_000)]
+        max_triangles: usize,
+        /// Largest deviation simplification may introduce, metres.
+        #[arg(long, default_value_t = 0.005)]
+        max_error: f32,
         /// A JSON summary on stdout.
         #[arg(long)]
         json: bool,
@@ -126,6 +132,8 @@ fn run(cli: Cli) -> Result<()> {
             tsdf_voxel,
             truncation,
             no_carve,
+            max_triangles,
+            max_error,
             json,
         } => {
             for (what, v) in [
@@ -144,6 +152,10 @@ fn run(cli: Cli) -> Result<()> {
                 tsdf_voxel,
                 truncation,
                 carve_bin_deg: if no_carve { None } else { Some(0.25) },
+                simplify: mesh::simplify::SimplifyParams {
+                    max_triangles,
+                    max_error,
+                },
                 ..Default::default()
             };
             let report = mesh::build::build(&files, &out, &params)?;

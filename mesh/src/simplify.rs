@@ -1,0 +1,117 @@
+//! Quadric-error simplification to a triangle budget and an absolute error
+//! bound (meshoptimizer through the `meshopt` crate). Edges collapse onto
+//! existing vertices, so per-vertex colours stay valid; flat walls and floors
+//! collapse to few triangles while edges and doorways keep their shape
+//! within the error bound.
+
+use crate::tsdf::ColoredMesh;
+
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct SimplifyParams {
+    pub max_triangles: usize,
+    /// Largest allowed deviation, metres.
+    pub max_error: f32,
+}
+
+impl Default for SimplifyParams {
+    fn default() -> Self {
+        Self {
+            max_triangles: 1_000_000,
+            max_error: 0.005,
+        }
+    }
+}
+
+/// The simplified mesh, with unused vertices dropped (order kept), and the
+/// error meshoptimizer reports (metres).
+pub fn simplify(m: &ColoredMesh, p: &SimplifyParams) -> (ColoredMesh, f32) {
+    if m.triangles.is_empty() {
+        return (m.clone(), 0.0);
+    }
+    let indices: Vec<u32> = m.triangles.iter().flatten().copied().collect();
+    let bytes: Vec<u8> = m
+        .positions
+        .iter()
+        .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
+        .collect();
+    let adapter = meshopt::VertexDataAdapter::new(&bytes, 12, 0).expect("12-byte positions");
+    let mut error = 0.0f32;
+    let target = (p.max_triangles * 3).min(indices.len());
+    let out = meshopt::simplify(
+        &indices,
+        &adapter,
+        target,
+        p.max_error,
+        meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::Prune,
+        Some(&mut error),
+    );
+    let mut remap = vec![u32::MAX; m.positions.len()];
+    let mut res = ColoredMesh::default();
+    for &i in &out {
+        if remap[i as usize] == u32::MAX {
+            remap[i as usize] = res.positions.len() as u32;
+            res.positions.push(m.positions[i as usize]);
+            res.colors.push(m.colors[i as usize]);
+        }
+    }
+    res.triangles = out
+        .chunks_exact(3)
+        .map(|t| {
+            [
+                remap[t[0] as usize],
+                remap[t[1] as usize],
+                remap[t[2] as usize],
+            ]
+        })
+        .collect();
+    (res, error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_finely_tessellated_square_collapses_and_stays_flat() {
+        let n = 50;
+        let mut m = ColoredMesh::default();
+        for j in 0..=n {
+            for i in 0..=n {
+                m.positions
+                    .push([i as f32 / n as f32, j as f32 / n as f32, 0.0]);
+                m.colors.push([i as u8, j as u8, 0]);
+            }
+        }
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        for j in 0..n {
+            for i in 0..n {
+                m.triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                m.triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let (s, err) = simplify(
+            &m,
+            &SimplifyParams {
+                max_triangles: 10,
+                max_error: 0.001,
+            },
+        );
+        assert!(
+            s.triangles.len() <= 10 && !s.triangles.is_empty(),
+            "{}",
+            s.triangles.len()
+        );
+        assert!(s.positions.iter().all(|p| p[2] == 0.0) && err <= 0.001);
+        // Every kept vertex keeps its own colour.
+        for (p, c) in s.positions.iter().zip(&s.colors) {
+            assert_eq!(
+                *c,
+                [
+                    (p[0] * n as f32).round() as u8,
+                    (p[1] * n as f32).round() as u8,
+                    0
+                ]
+            );
+        }
+    }
+}
