@@ -3,8 +3,10 @@
 //! rays → marching tetrahedra → quadric simplification → a vertex-coloured,
 //! Y-up glb scene folder.
 //!
+//! With `objects`, faces are labelled and HM3D semantic files written.
+//!
 //! Not yet (issue 4): statistical outlier removal in the chain, the rest of
-//! mesh clean-up, UV atlas textures, semantics, preview.
+//! mesh clean-up, UV atlas textures, preview.
 
 use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
@@ -27,6 +29,8 @@ pub struct BuildParams {
     /// Angular bin of the carving range images (degrees); `None`: no carving.
     pub carve_bin_deg: Option<f64>,
     pub simplify: crate::simplify::SimplifyParams,
+    /// Oriented object boxes (`objects.json`) to label faces with.
+    pub objects: Option<PathBuf>,
 }
 
 impl Default for BuildParams {
@@ -39,6 +43,7 @@ impl Default for BuildParams {
             min_weight: 2.0,
             carve_bin_deg: Some(0.25),
             simplify: Default::default(),
+            objects: None,
         }
     }
 }
@@ -53,6 +58,7 @@ pub struct BuildReport {
     pub extracted_triangles: usize,
     /// Largest deviation simplification introduced (metres).
     pub simplify_error: f32,
+    pub labelled_triangles: Option<usize>,
     pub vertices: usize,
     pub triangles: usize,
     pub offset_file: [f64; 3],
@@ -103,6 +109,18 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
         timings.push((name.to_string(), t.elapsed().as_secs_f64()));
         t = Instant::now();
+    };
+    // A bad objects file fails before any heavy work.
+    let objects = match &p.objects {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?;
+            Some(
+                crate::semantics::read_objects(&text)
+                    .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?,
+            )
+        }
+        None => None,
     };
     let opts = ReadOptions::default();
     let set = ScanSet::open(inputs, &opts)?;
@@ -238,6 +256,30 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     };
     let glb = tmp.path().join(format!("{}.glb", p.name));
     scene::glb::write_glb(&glb, &mesh).map_err(|m| werr(&glb, m))?;
+    let mut labelled_triangles = None;
+    let mut semantic_json = serde_json::Value::Null;
+    if let (Some(objs), Some(path)) = (&objects, &p.objects) {
+        let labels = crate::semantics::label_triangles(&mesh, objs, 0.03);
+        let (sem, txt) = crate::semantics::semantic(&mesh, objs, &labels);
+        let n = labels.iter().filter(|l| l.is_some()).count();
+        labelled_triangles = Some(n);
+        let g = tmp.path().join(format!("{}.semantic.glb", p.name));
+        scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
+        let t = tmp.path().join(format!("{}.semantic.txt", p.name));
+        let mut f = scene::output::AtomicFile::create(&t).map_err(|e| werr(&t, e.to_string()))?;
+        f.write_all(txt.as_bytes())
+            .map_err(|e| werr(&t, e.to_string()))?;
+        f.commit().map_err(|e| werr(&t, e.to_string()))?;
+        let o = tmp.path().join("objects.json");
+        std::fs::copy(path, &o).map_err(|e| werr(&o, e.to_string()))?;
+        semantic_json = json!({
+            "glb": format!("{}.semantic.glb", p.name),
+            "txt": format!("{}.semantic.txt", p.name),
+            "objects": objs.len(),
+            "labelled_triangles": n,
+        });
+        lap("semantics", &mut timings);
+    }
     let mut inputs_json = Vec::new();
     for i in inputs {
         inputs_json.push(json!({"path": i.display().to_string(), "hash": file_hash(i)?}));
@@ -256,6 +298,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         "setups": refs.len(),
         "vertices": mesh.positions.len(),
         "triangles": mesh.triangles.len(),
+        "semantic": semantic_json,
     });
     let sj = tmp.path().join("scene.json");
     let mut f = scene::output::AtomicFile::create(&sj).map_err(|e| werr(&sj, e.to_string()))?;
@@ -276,6 +319,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         tsdf_grid_points: tsdf.len(),
         extracted_triangles: extracted.triangles.len(),
         simplify_error,
+        labelled_triangles,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         offset_file: offset,

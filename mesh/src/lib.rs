@@ -10,6 +10,7 @@ pub mod cloud;
 pub mod neighbours;
 pub mod normals;
 pub mod quality;
+pub mod semantics;
 pub mod simplify;
 pub mod tsdf;
 pub mod voxel;

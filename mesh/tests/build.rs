@@ -31,6 +31,7 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     let out = d.path().join("scene");
     let params = BuildParams {
         name: "house".into(),
+        objects: Some(d.path().join("truth/objects.json")),
         ..Default::default()
     };
     let report = build(&[d.path().join("scans.e57")], &out, &params).unwrap();
@@ -59,10 +60,53 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
         .unwrap()
         .starts_with("fnv1a64:"));
 
+    // Semantics: HM3D table, a face colour per instance, objects copied.
+    let txt = std::fs::read_to_string(out.join("house.semantic.txt")).unwrap();
+    let mut lines = txt.lines();
+    assert_eq!(lines.next(), Some("HM3D Semantic Annotations"));
+    let objects: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("truth/objects.json")).unwrap())
+            .unwrap();
+    let n_objects = objects["objects"].as_array().unwrap().len();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert!(
+        rows.len() as f64 >= 0.8 * n_objects as f64,
+        "{} of {n_objects} objects got faces",
+        rows.len()
+    );
+    for r in &rows {
+        let id: usize = r[0].parse().unwrap();
+        let o = &objects["objects"][id - 1];
+        assert_eq!(r[2], format!("\"{}\"", o["category"].as_str().unwrap()));
+        assert_eq!(r[3], o["room"].to_string());
+        assert_eq!(r[1].len(), 6);
+    }
+    let (sem, _) = ingest::read_mesh(out.join("house.semantic.glb")).unwrap();
+    assert_eq!(sem.triangles.len(), ours.triangles.len());
+    for t in &sem.triangles {
+        let c = sem.colors[t[0] as usize];
+        assert!(
+            t.iter().all(|&v| sem.colors[v as usize] == c),
+            "a face mixes two instances"
+        );
+    }
+    assert_eq!(
+        std::fs::read(out.join("objects.json")).unwrap(),
+        std::fs::read(d.path().join("truth/objects.json")).unwrap()
+    );
+    assert_eq!(report.labelled_triangles.map(|n| n > 1000), Some(true));
+
     // Same inputs, same bytes.
     let again = d.path().join("scene2");
     build(&[d.path().join("scans.e57")], &again, &params).unwrap();
-    for f in ["house.glb", "scene.json"] {
+    for f in [
+        "house.glb",
+        "house.semantic.glb",
+        "house.semantic.txt",
+        "scene.json",
+    ] {
         assert_eq!(
             std::fs::read(out.join(f)).unwrap(),
             std::fs::read(again.join(f)).unwrap(),
@@ -91,6 +135,23 @@ fn bad_inputs_leave_no_scene_folder() {
     let e = build(&[few], &out, &BuildParams::default()).unwrap_err();
     assert!(e.to_string().contains("too few"), "{e}");
     assert!(!out.exists());
+    // An objects file that does not parse fails before any work.
+    let bad = d.path().join("objects.json");
+    std::fs::write(&bad, r#"{"objects":[{"id":1,"category":"bed"}]}"#).unwrap();
+    let e = build(
+        &[PathBuf::from("/nonexistent/x.e57")],
+        &out,
+        &BuildParams {
+            objects: Some(bad.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("objects.json") && e.to_string().contains("object 0"),
+        "{e}"
+    );
+    std::fs::remove_file(&bad).unwrap();
     let left: Vec<_> = std::fs::read_dir(d.path())
         .unwrap()
         .map(|e| e.unwrap().file_name())

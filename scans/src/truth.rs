@@ -65,7 +65,7 @@ pub fn objects_json(objects: &[Object]) -> Value {
             "category": o.category,
             "mpcat40": mpcat40(o.category),
             "room": o.room,
-            // Local axes: x width, y height, z depth (front towards +z before the turn).
+            // Local axes: x width, y height, z depth; the box turns about +Y.
             "obb": {
                 "center": scan_to_scene(o.center),
                 "half_extents": [o.half[0], o.half[2], o.half[1]],

@@ -57,6 +57,9 @@ enum Command {
         /// Skip free-space carving of moving things.
         #[arg(long)]
         no_carve: bool,
+        /// Oriented object boxes to label faces with (objects.json).
+        #[arg(long)]
+        objects: Option<PathBuf>,
         /// Triangle budget of the simplified mesh.
         #[arg(long, default_value_t = 1_000_000)]
         max_triangles: usize,
@@ -132,6 +135,7 @@ fn run(cli: Cli) -> Result<()> {
             tsdf_voxel,
             truncation,
             no_carve,
+            objects,
             max_triangles,
             max_error,
             json,
@@ -156,6 +160,7 @@ fn run(cli: Cli) -> Result<()> {
                     max_triangles,
                     max_error,
                 },
+                objects,
                 ..Default::default()
             };
             let report = mesh::build::build(&files, &out, &params)?;
