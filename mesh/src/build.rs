@@ -6,7 +6,7 @@
 //! With `objects`, faces are labelled and HM3D semantic files written.
 //!
 //! Not yet (issue 4): statistical outlier removal in the chain, the rest of
-//! mesh clean-up, UV atlas textures, preview.
+//! mesh clean-up, UV atlas textures.
 
 use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
@@ -256,6 +256,17 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     };
     let glb = tmp.path().join(format!("{}.glb", p.name));
     scene::glb::write_glb(&glb, &mesh).map_err(|m| werr(&glb, m))?;
+    // preview.png: top-down, ceiling cut at 1.8 m above the floor, 2 cm pixels.
+    if let Some(img) = crate::preview::render_top(&mesh, 0.02, 2048, 1.8) {
+        let pv = tmp.path().join("preview.png");
+        let mut png = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut png, image::ImageFormat::Png)
+            .map_err(|e| werr(&pv, e.to_string()))?;
+        let mut f = scene::output::AtomicFile::create(&pv).map_err(|e| werr(&pv, e.to_string()))?;
+        f.write_all(png.get_ref())
+            .map_err(|e| werr(&pv, e.to_string()))?;
+        f.commit().map_err(|e| werr(&pv, e.to_string()))?;
+    }
     let mut labelled_triangles = None;
     let mut semantic_json = serde_json::Value::Null;
     if let (Some(objs), Some(path)) = (&objects, &p.objects) {

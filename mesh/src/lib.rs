@@ -9,6 +9,7 @@ pub mod clean;
 pub mod cloud;
 pub mod neighbours;
 pub mod normals;
+pub mod preview;
 pub mod quality;
 pub mod semantics;
 pub mod simplify;

@@ -60,6 +60,16 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
         .unwrap()
         .starts_with("fnv1a64:"));
 
+    // A top-down preview at 2 cm per pixel covering the house.
+    let pv = image::open(out.join("preview.png")).unwrap().to_rgb8();
+    let (w, h) = pv.dimensions();
+    assert!(w > 200 && h > 200, "{w}x{h}");
+    let coloured = pv.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(
+        coloured as f64 > 0.3 * (w * h) as f64,
+        "the floor plan is drawn: {coloured} of {}",
+        w * h
+    );
     // Semantics: HM3D table, a face colour per instance, objects copied.
     let txt = std::fs::read_to_string(out.join("house.semantic.txt")).unwrap();
     let mut lines = txt.lines();
