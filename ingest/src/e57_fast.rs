@@ -197,18 +197,20 @@ impl Stream {
                 self.bytes.extend_from_slice(&[0u8; 16]);
                 let b = &self.bytes;
                 let mut bit = self.bit;
+                let value = |raw: u64| {
+                    let v = (raw as i128 + min as i128) as i64;
+                    if scaled {
+                        v as f64 * scale + offset
+                    } else {
+                        v as f64
+                    }
+                };
                 if bits <= 56 {
                     let mask = (1u64 << bits) - 1;
                     for _ in 0..n {
                         let at = bit / 8;
                         let word = u64::from_le_bytes(b[at..at + 8].try_into().expect("slack"));
-                        let raw = (word >> (bit % 8)) & mask;
-                        let v = (raw as i128 + min as i128) as i64;
-                        self.out.push(if scaled {
-                            v as f64 * scale + offset
-                        } else {
-                            v as f64
-                        });
+                        self.out.push(value((word >> (bit % 8)) & mask));
                         bit += bits as usize;
                     }
                 } else {
@@ -220,13 +222,7 @@ impl Stream {
                     for _ in 0..n {
                         let at = bit / 8;
                         let word = u128::from_le_bytes(b[at..at + 16].try_into().expect("slack"));
-                        let raw = ((word >> (bit % 8)) as u64) & mask;
-                        let v = (raw as i128 + min as i128) as i64;
-                        self.out.push(if scaled {
-                            v as f64 * scale + offset
-                        } else {
-                            v as f64
-                        });
+                        self.out.push(value(((word >> (bit % 8)) as u64) & mask));
                         bit += bits as usize;
                     }
                 }

@@ -70,30 +70,24 @@ pub fn render_top(
         };
         let rgb = image::Rgb(c.map(|x| (x * shade).clamp(0.0, 255.0) as u8));
         let q = v.map(px);
-        let (bx0, bx1) = (
-            q.iter()
-                .map(|a| a.0)
+        // Pixel bounds of the triangle along one image axis.
+        let bounds = |axis: fn(&(f32, f32)) -> f32, last: u32| {
+            let lo = q
+                .iter()
+                .map(axis)
                 .fold(f32::INFINITY, f32::min)
                 .floor()
-                .max(0.0) as u32,
-            q.iter()
-                .map(|a| a.0)
+                .max(0.0) as u32;
+            let hi = q
+                .iter()
+                .map(axis)
                 .fold(f32::NEG_INFINITY, f32::max)
                 .ceil()
-                .min((w - 1) as f32) as u32,
-        );
-        let (by0, by1) = (
-            q.iter()
-                .map(|a| a.1)
-                .fold(f32::INFINITY, f32::min)
-                .floor()
-                .max(0.0) as u32,
-            q.iter()
-                .map(|a| a.1)
-                .fold(f32::NEG_INFINITY, f32::max)
-                .ceil()
-                .min((h - 1) as f32) as u32,
-        );
+                .min(last as f32) as u32;
+            (lo, hi)
+        };
+        let (bx0, bx1) = bounds(|a| a.0, w - 1);
+        let (by0, by1) = bounds(|a| a.1, h - 1);
         let area = (q[1].0 - q[0].0) * (q[2].1 - q[0].1) - (q[2].0 - q[0].0) * (q[1].1 - q[0].1);
         for y in by0..=by1 {
             for x in bx0..=bx1 {
