@@ -1,12 +1,13 @@
 //! `scan2scene build`, first version: scans → per-setup voxel clouds →
-//! free-space carving of moving things → TSDF fusion along each setup's
+//! free-space carving of moving things → (optional statistical outliers) →
+//! TSDF fusion along each setup's
 //! rays → marching tetrahedra → quadric simplification → a vertex-coloured,
 //! Y-up glb scene folder.
 //!
 //! With `objects`, faces are labelled and HM3D semantic files written.
 //!
-//! Not yet (issue 4): statistical outlier removal in the chain, the rest of
-//! mesh clean-up, UV atlas textures.
+//! Not yet (issue 4): hole filling, the rest of mesh clean-up, UV atlas
+//! textures, mesh inputs.
 
 use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
@@ -31,6 +32,10 @@ pub struct BuildParams {
     pub simplify: crate::simplify::SimplifyParams,
     /// Oriented object boxes (`objects.json`) to label faces with.
     pub objects: Option<PathBuf>,
+    /// Statistical outlier removal per setup (k, std ratio); off by default:
+    /// on the sample house (k 20, σ 2) it took 3 % of the points and lowered
+    /// F at 2 cm from 0.979 to 0.974 (recall 0.961 → 0.951, precision equal).
+    pub outliers: Option<(usize, f64)>,
 }
 
 impl Default for BuildParams {
@@ -44,6 +49,7 @@ impl Default for BuildParams {
             carve_bin_deg: Some(0.25),
             simplify: Default::default(),
             objects: None,
+            outliers: None,
         }
     }
 }
@@ -54,6 +60,7 @@ pub struct BuildReport {
     pub points_in: u64,
     pub after_voxel: u64,
     pub carved: u64,
+    pub outliers: u64,
     pub tsdf_grid_points: usize,
     pub extracted_triangles: usize,
     /// Largest deviation simplification introduced (metres).
@@ -195,6 +202,21 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         lap("carve", &mut timings);
     }
 
+    // Statistical outliers per setup (Open3D's definition), when asked for.
+    let mut outliers = 0u64;
+    if let Some((k, ratio)) = p.outliers {
+        for c in clouds.iter_mut() {
+            if c.points.len() <= k {
+                continue;
+            }
+            let idx = crate::neighbours::Neighbours::new(&c.points);
+            let keep = crate::clean::statistical_outliers(&c.points, &idx, k, ratio);
+            outliers += keep.iter().filter(|&&x| !x).count() as u64;
+            c.points = crate::clean::apply(&c.points, &keep);
+            c.colors = crate::clean::apply(&c.colors, &keep);
+        }
+        lap("outliers", &mut timings);
+    }
     let mut tsdf = Tsdf::new(TsdfParams {
         voxel: p.tsdf_voxel,
         truncation: p.truncation,
@@ -327,6 +349,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         points_in,
         after_voxel,
         carved,
+        outliers,
         tsdf_grid_points: tsdf.len(),
         extracted_triangles: extracted.triangles.len(),
         simplify_error,

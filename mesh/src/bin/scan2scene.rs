@@ -60,6 +60,9 @@ enum Command {
         /// Oriented object boxes to label faces with (objects.json).
         #[arg(long)]
         objects: Option<PathBuf>,
+        /// Also drop statistical outliers per setup (k 20, σ 2; Open3D's definition).
+        #[arg(long)]
+        statistical_outliers: bool,
         /// Triangle budget of the simplified mesh.
         #[arg(long, default_value_t = 1_000_000)]
         max_triangles: usize,
@@ -136,6 +139,7 @@ fn run(cli: Cli) -> Result<()> {
             truncation,
             no_carve,
             objects,
+            statistical_outliers,
             max_triangles,
             max_error,
             json,
@@ -161,6 +165,7 @@ fn run(cli: Cli) -> Result<()> {
                     max_error,
                 },
                 objects,
+                outliers: statistical_outliers.then_some((20, 2.0)),
                 ..Default::default()
             };
             let report = mesh::build::build(&files, &out, &params)?;
