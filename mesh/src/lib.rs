@@ -7,6 +7,7 @@ pub mod build;
 pub mod carve;
 pub mod clean;
 pub mod cloud;
+pub mod grid_hash;
 pub mod neighbours;
 pub mod normals;
 pub mod preview;

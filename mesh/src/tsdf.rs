@@ -11,8 +11,8 @@
 //! the free side. Updates are gathered in parallel and applied in point
 //! order, so the result does not depend on the thread schedule.
 
+use crate::grid_hash::GridMap;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 #[derive(Clone, Copy, Debug)]
 pub struct TsdfParams {
@@ -46,7 +46,7 @@ struct Cell {
 
 pub struct Tsdf {
     p: TsdfParams,
-    cells: HashMap<[i32; 3], Cell>,
+    cells: GridMap<[i32; 3], Cell>,
 }
 
 /// A triangle mesh with per-vertex colours, in the frame of the input points.
@@ -61,7 +61,7 @@ impl Tsdf {
     pub fn new(p: TsdfParams) -> Self {
         Self {
             p,
-            cells: HashMap::new(),
+            cells: GridMap::default(),
         }
     }
 
@@ -204,9 +204,9 @@ impl Tsdf {
             })
             .collect();
         let mut mesh = ColoredMesh::default();
-        let mut index: HashMap<Edge, u32> = HashMap::new();
+        let mut index: GridMap<Edge, u32> = GridMap::default();
         // Edges whose crossing falls on the same grid point share a vertex too.
-        let mut at_position: HashMap<[i64; 3], u32> = HashMap::new();
+        let mut at_position: GridMap<[i64; 3], u32> = GridMap::default();
         let mut vertex = |e: Edge, mesh: &mut ColoredMesh| -> u32 {
             *index.entry(e).or_insert_with(|| {
                 let (a, b) = (&self.cells[&e.0], &self.cells[&e.1]);

@@ -6,7 +6,7 @@
 //! merged in setup order and voxels emitted sorted by voxel index, so the
 //! output does not depend on thread scheduling.
 
-use std::collections::HashMap;
+use crate::grid_hash::GridMap;
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Cell {
@@ -23,7 +23,7 @@ pub struct VoxelGrid {
     pub size: f64,
     /// Grid origin (voxel (0,0,0) spans `[origin, origin + size)`).
     pub origin: [f64; 3],
-    pub cells: HashMap<[i64; 3], Cell>,
+    pub cells: GridMap<[i64; 3], Cell>,
 }
 
 impl VoxelGrid {
@@ -31,7 +31,7 @@ impl VoxelGrid {
         Self {
             size,
             origin,
-            cells: HashMap::new(),
+            cells: GridMap::default(),
         }
     }
 
