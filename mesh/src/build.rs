@@ -15,7 +15,6 @@ use crate::voxel::VoxelGrid;
 use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanSet};
 use scene::{scan_to_scene, Material, Mesh, PointChunk, UpAxis};
 use serde_json::json;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -284,10 +283,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         let mut png = std::io::Cursor::new(Vec::new());
         img.write_to(&mut png, image::ImageFormat::Png)
             .map_err(|e| werr(&pv, e.to_string()))?;
-        let mut f = scene::output::AtomicFile::create(&pv).map_err(|e| werr(&pv, e.to_string()))?;
-        f.write_all(png.get_ref())
-            .map_err(|e| werr(&pv, e.to_string()))?;
-        f.commit().map_err(|e| werr(&pv, e.to_string()))?;
+        scene::output::write_atomic(&pv, png.get_ref()).map_err(|e| werr(&pv, e.to_string()))?;
     }
     let mut labelled_triangles = None;
     let mut semantic_json = serde_json::Value::Null;
@@ -299,10 +295,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         let g = tmp.path().join(format!("{}.semantic.glb", p.name));
         scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
         let t = tmp.path().join(format!("{}.semantic.txt", p.name));
-        let mut f = scene::output::AtomicFile::create(&t).map_err(|e| werr(&t, e.to_string()))?;
-        f.write_all(txt.as_bytes())
-            .map_err(|e| werr(&t, e.to_string()))?;
-        f.commit().map_err(|e| werr(&t, e.to_string()))?;
+        scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
         let o = tmp.path().join("objects.json");
         std::fs::copy(path, &o).map_err(|e| werr(&o, e.to_string()))?;
         semantic_json = json!({
@@ -334,10 +327,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         "semantic": semantic_json,
     });
     let sj = tmp.path().join("scene.json");
-    let mut f = scene::output::AtomicFile::create(&sj).map_err(|e| werr(&sj, e.to_string()))?;
-    serde_json::to_writer_pretty(&mut f, &scene_json).map_err(|e| werr(&sj, e.to_string()))?;
-    f.write_all(b"\n").map_err(|e| werr(&sj, e.to_string()))?;
-    f.commit().map_err(|e| werr(&sj, e.to_string()))?;
+    scene::output::write_json(&sj, &scene_json).map_err(|e| werr(&sj, e.to_string()))?;
     if out.exists() {
         std::fs::remove_dir_all(out).map_err(|e| werr(out, e.to_string()))?;
     }

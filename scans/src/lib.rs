@@ -10,9 +10,7 @@ pub mod rng;
 pub mod scanner;
 pub mod truth;
 
-use scene::output::AtomicFile;
 use serde_json::json;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What to generate.
@@ -71,10 +69,7 @@ pub struct Summary {
 }
 
 fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), String> {
-    let mut f = AtomicFile::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::to_writer_pretty(&mut f, v).map_err(|e| e.to_string())?;
-    f.write_all(b"\n").map_err(|e| e.to_string())?;
-    f.commit().map_err(|e| format!("{}: {e}", path.display()))
+    scene::output::write_json(path, v).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Generate the building, scan it, and write `scans.e57`, `scans.ptx` and

@@ -3,8 +3,6 @@
 //! colours; Habitat renders `KHR_materials_unlit` as is).
 
 use crate::mesh::{Mesh, UpAxis};
-use crate::output::AtomicFile;
-use std::io::Write;
 use std::path::Path;
 
 const ARRAY_BUFFER: u32 = 34962;
@@ -190,7 +188,5 @@ pub fn glb_bytes(mesh: &Mesh) -> Result<Vec<u8>, String> {
 /// Write `mesh` to `path` as glb, atomically.
 pub fn write_glb(path: &Path, mesh: &Mesh) -> Result<(), String> {
     let bytes = glb_bytes(mesh)?;
-    let mut f = AtomicFile::create(path).map_err(|e| e.to_string())?;
-    f.write_all(&bytes).map_err(|e| e.to_string())?;
-    f.commit().map_err(|e| e.to_string())
+    crate::output::write_atomic(path, &bytes).map_err(|e| e.to_string())
 }

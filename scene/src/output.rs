@@ -52,6 +52,20 @@ impl AtomicFile {
     }
 }
 
+/// Write `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes)?;
+    f.commit()
+}
+
+/// Pretty-printed JSON with a final newline, atomically.
+pub fn write_json(path: &Path, v: &serde_json::Value) -> io::Result<()> {
+    let mut text = serde_json::to_vec_pretty(v).map_err(io::Error::other)?;
+    text.push(b'\n');
+    write_atomic(path, &text)
+}
+
 /// Outputs are ordinary files (rw-r--r--), not the 0600 of a temp file.
 pub fn output_permissions() -> std::fs::Permissions {
     #[cfg(unix)]
