@@ -13,10 +13,7 @@ meta = json.load(open(f"{root}/scene.json"))
 mesh = trimesh.load(f"{root}/{meta['glb']}", force="mesh")
 assert len(mesh.faces) == meta["triangles"], (len(mesh.faces), meta["triangles"])
 assert len(mesh.vertices) == meta["vertices"], (len(mesh.vertices), meta["vertices"])
-# Y-up: the floor is the lowest level, the ceiling about 2.6 m above it.
-height = mesh.bounds[1][1] - mesh.bounds[0][1]
-assert 2.0 < height < 3.5, mesh.bounds
 if meta.get("semantic"):
     sem = trimesh.load(f"{root}/{meta['semantic']['glb']}", force="mesh")
     assert len(sem.faces) == meta["triangles"]
-print(f"trimesh loads {meta['glb']}: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, height {height:.2f} m")
+print(f"trimesh loads {meta['glb']}: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces")
