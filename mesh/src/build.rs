@@ -255,6 +255,45 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         up: Some(UpAxis::Y),
         ..Default::default()
     };
+    let labelled_triangles = write_scene_folder(
+        out,
+        p,
+        &mesh,
+        inputs,
+        objects.as_deref(),
+        refs.len(),
+        offset,
+    )?;
+    lap("write", &mut timings);
+    Ok(BuildReport {
+        setups: refs.len(),
+        points_in,
+        after_voxel,
+        carved,
+        outliers,
+        tsdf_grid_points: tsdf.len(),
+        extracted_triangles: extracted.triangles.len(),
+        simplify_error,
+        labelled_triangles,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        offset_file: offset,
+        timings,
+    })
+}
+
+/// The scene folder: `<name>.glb`, preview.png, semantic files (with
+/// objects), scene.json; assembled in a temporary folder beside `out` and
+/// renamed over it. Returns how many triangles got an object label.
+fn write_scene_folder(
+    out: &Path,
+    p: &BuildParams,
+    mesh: &Mesh,
+    inputs: &[PathBuf],
+    objects: Option<&[crate::semantics::ObjectBox]>,
+    setups: usize,
+    offset: [f64; 3],
+) -> Result<Option<usize>, BuildError> {
     // Everything is written into a temporary folder beside `out`, then renamed.
     let parent = out
         .parent()
@@ -276,9 +315,9 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         message,
     };
     let glb = tmp.path().join(format!("{}.glb", p.name));
-    scene::glb::write_glb(&glb, &mesh).map_err(|m| werr(&glb, m))?;
+    scene::glb::write_glb(&glb, mesh).map_err(|m| werr(&glb, m))?;
     // preview.png: top-down, ceiling cut at 1.8 m above the floor, 2 cm pixels.
-    if let Some(img) = crate::preview::render_top(&mesh, 0.02, 2048, 1.8) {
+    if let Some(img) = crate::preview::render_top(mesh, 0.02, 2048, 1.8) {
         let pv = tmp.path().join("preview.png");
         let mut png = std::io::Cursor::new(Vec::new());
         img.write_to(&mut png, image::ImageFormat::Png)
@@ -287,9 +326,9 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     }
     let mut labelled_triangles = None;
     let mut semantic_json = serde_json::Value::Null;
-    if let (Some(objs), Some(path)) = (&objects, &p.objects) {
-        let labels = crate::semantics::label_triangles(&mesh, objs, 0.03);
-        let (sem, txt) = crate::semantics::semantic(&mesh, objs, &labels);
+    if let (Some(objs), Some(path)) = (objects, &p.objects) {
+        let labels = crate::semantics::label_triangles(mesh, objs, 0.03);
+        let (sem, txt) = crate::semantics::semantic(mesh, objs, &labels);
         let n = labels.iter().filter(|l| l.is_some()).count();
         labelled_triangles = Some(n);
         let g = tmp.path().join(format!("{}.semantic.glb", p.name));
@@ -304,7 +343,6 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
             "objects": objs.len(),
             "labelled_triangles": n,
         });
-        lap("semantics", &mut timings);
     }
     let mut inputs_json = Vec::new();
     for i in inputs {
@@ -321,7 +359,7 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         "offset_scene": scan_to_scene(offset),
         "offset_file": offset,
         "transform_file_to_scene": scene::SCAN_TO_SCENE,
-        "setups": refs.len(),
+        "setups": setups,
         "vertices": mesh.positions.len(),
         "triangles": mesh.triangles.len(),
         "semantic": semantic_json,
@@ -333,20 +371,5 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     }
     let kept = tmp.keep();
     std::fs::rename(&kept, out).map_err(|e| werr(out, e.to_string()))?;
-    lap("write", &mut timings);
-    Ok(BuildReport {
-        setups: refs.len(),
-        points_in,
-        after_voxel,
-        carved,
-        outliers,
-        tsdf_grid_points: tsdf.len(),
-        extracted_triangles: extracted.triangles.len(),
-        simplify_error,
-        labelled_triangles,
-        vertices: mesh.positions.len(),
-        triangles: mesh.triangles.len(),
-        offset_file: offset,
-        timings,
-    })
+    Ok(labelled_triangles)
 }
