@@ -31,6 +31,9 @@ pub struct BuildParams {
     pub simplify: crate::simplify::SimplifyParams,
     /// Oriented object boxes (`objects.json`) to label faces with.
     pub objects: Option<PathBuf>,
+    /// Up axis of a mesh input (`None`: OBJ and glTF are Y-up, PLY Z-up as
+    /// scanner software writes it).
+    pub mesh_up: Option<UpAxis>,
     /// Statistical outlier removal per setup (k, std ratio); off by default:
     /// on the sample house (k 20, σ 2) it took 3 % of the points and lowered
     /// F at 2 cm from 0.979 to 0.974 (recall 0.961 → 0.951, precision equal).
@@ -49,6 +52,7 @@ impl Default for BuildParams {
             simplify: Default::default(),
             objects: None,
             outliers: None,
+            mesh_up: None,
         }
     }
 }
@@ -128,6 +132,17 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         }
         None => None,
     };
+    if let [single] = inputs {
+        let src = ingest::Source::file(single);
+        let is_mesh = match ingest::Format::detect(&src)? {
+            ingest::Format::Obj | ingest::Format::Gltf | ingest::Format::Glb => true,
+            ingest::Format::Ply => ingest::ply::is_mesh(&src)?,
+            _ => false,
+        };
+        if is_mesh {
+            return build_from_mesh(single, out, p, objects.as_deref());
+        }
+    }
     let opts = ReadOptions::default();
     let set = ScanSet::open(inputs, &opts)?;
     let offset = set.offset;
@@ -372,4 +387,118 @@ fn write_scene_folder(
     let kept = tmp.keep();
     std::fs::rename(&kept, out).map_err(|e| werr(out, e.to_string()))?;
     Ok(labelled_triangles)
+}
+
+/// The mesh path: a textured export (RealityCapture-style OBJ+MTL, PLY or
+/// glTF) re-oriented to Y-up, simplified per material with the borders
+/// between materials locked (so textures keep their seams), written as the
+/// same scene folder.
+fn build_from_mesh(
+    input: &Path,
+    out: &Path,
+    p: &BuildParams,
+    objects: Option<&[crate::semantics::ObjectBox]>,
+) -> Result<BuildReport, BuildError> {
+    let t0 = Instant::now();
+    let (m, warnings) = ingest::read_mesh(input)?;
+    for w in &warnings {
+        tracing::warn!("{w}");
+    }
+    if m.triangles.is_empty() {
+        return Err(BuildError::Input(format!(
+            "{}: the mesh has no triangles",
+            input.display()
+        )));
+    }
+    let up = p.mesh_up.or(m.up).unwrap_or(UpAxis::Z);
+    let to_scene = |v: [f32; 3]| match up {
+        UpAxis::Y => v,
+        UpAxis::Z => scan_to_scene(v.map(|x| x as f64)).map(|x| x as f32),
+    };
+    let n_materials = m.materials.len().max(1);
+    let n_tris = m.triangles.len();
+    let mut kept: Vec<(u32, [u32; 3])> = Vec::new();
+    let mut error = 0f32;
+    for mat in 0..n_materials as u32 {
+        let idx: Vec<u32> = m
+            .triangles
+            .iter()
+            .enumerate()
+            .filter(|(t, _)| m.triangle_material.get(*t).copied().unwrap_or(0) == mat)
+            .flat_map(|(_, tri)| *tri)
+            .collect();
+        if idx.is_empty() {
+            continue;
+        }
+        let budget = ((p.simplify.max_triangles as f64 * (idx.len() / 3) as f64 / n_tris as f64)
+            .ceil() as usize)
+            .max(1)
+            * 3;
+        let (out_idx, e) = crate::simplify::simplify_indices(
+            &m.positions,
+            &idx,
+            budget,
+            p.simplify.max_error,
+            true,
+        );
+        error = error.max(e);
+        kept.extend(out_idx.chunks_exact(3).map(|t| (mat, [t[0], t[1], t[2]])));
+    }
+    let flat: Vec<u32> = kept.iter().flat_map(|(_, t)| *t).collect();
+    let (remap, n) = crate::simplify::compact(&flat, m.positions.len());
+    let pick = |attr: &Vec<[f32; 3]>| -> Vec<[f32; 3]> {
+        let mut v = vec![[0.0; 3]; if attr.is_empty() { 0 } else { n }];
+        for (old, &new) in remap.iter().enumerate() {
+            if new != u32::MAX && !attr.is_empty() {
+                v[new as usize] = attr[old];
+            }
+        }
+        v
+    };
+    let mut uvs = vec![[0.0f32; 2]; if m.uvs.is_empty() { 0 } else { n }];
+    let mut colors = vec![[0u8; 4]; if m.colors.is_empty() { 0 } else { n }];
+    for (old, &new) in remap.iter().enumerate() {
+        if new != u32::MAX {
+            if !m.uvs.is_empty() {
+                uvs[new as usize] = m.uvs[old];
+            }
+            if !m.colors.is_empty() {
+                colors[new as usize] = m.colors[old];
+            }
+        }
+    }
+    let mesh = Mesh {
+        positions: pick(&m.positions).into_iter().map(to_scene).collect(),
+        normals: pick(&m.normals).into_iter().map(to_scene).collect(),
+        uvs,
+        colors,
+        triangles: kept
+            .iter()
+            .map(|(_, t)| t.map(|i| remap[i as usize]))
+            .collect(),
+        triangle_material: kept.iter().map(|(mat, _)| *mat).collect(),
+        materials: m.materials.clone(),
+        offset: match up {
+            UpAxis::Y => m.offset,
+            UpAxis::Z => scan_to_scene(m.offset),
+        },
+        up: Some(UpAxis::Y),
+    };
+    let labelled_triangles =
+        write_scene_folder(out, p, &mesh, &[input.to_path_buf()], objects, 0, m.offset)?;
+    Ok(BuildReport {
+        setups: 0,
+        points_in: 0,
+        after_voxel: 0,
+        carved: 0,
+        outliers: 0,
+        tsdf_grid_points: 0,
+        extracted_triangles: n_tris,
+        simplify_error: error,
+        labelled_triangles,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        offset_file: m.offset,
+        timings: vec![("mesh".into(), t0.elapsed().as_secs_f64())],
+    })
 }

@@ -22,6 +22,57 @@ impl Default for SimplifyParams {
     }
 }
 
+/// Simplify an index buffer over `positions` towards `target` indices
+/// within `max_error` (absolute); with `lock_border`, open borders (e.g.
+/// between material groups) stay where they are. Returns the new index
+/// buffer and the error reached.
+pub fn simplify_indices(
+    positions: &[[f32; 3]],
+    indices: &[u32],
+    target: usize,
+    max_error: f32,
+    lock_border: bool,
+) -> (Vec<u32>, f32) {
+    if indices.is_empty() {
+        return (Vec::new(), 0.0);
+    }
+    let bytes: Vec<u8> = positions
+        .iter()
+        .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
+        .collect();
+    let adapter = meshopt::VertexDataAdapter::new(&bytes, 12, 0).expect("12-byte positions");
+    let mut options = meshopt::SimplifyOptions::ErrorAbsolute;
+    options |= if lock_border {
+        meshopt::SimplifyOptions::LockBorder
+    } else {
+        meshopt::SimplifyOptions::Prune
+    };
+    let mut error = 0.0f32;
+    let out = meshopt::simplify(
+        indices,
+        &adapter,
+        target.min(indices.len()),
+        max_error,
+        options,
+        Some(&mut error),
+    );
+    (out, error)
+}
+
+/// For each vertex, its index among the vertices `indices` uses (first use
+/// order), `u32::MAX` if unused; and how many are used.
+pub fn compact(indices: &[u32], n_vertices: usize) -> (Vec<u32>, usize) {
+    let mut remap = vec![u32::MAX; n_vertices];
+    let mut n = 0;
+    for &i in indices {
+        if remap[i as usize] == u32::MAX {
+            remap[i as usize] = n as u32;
+            n += 1;
+        }
+    }
+    (remap, n)
+}
+
 /// The simplified mesh, with unused vertices dropped (order kept), and the
 /// error meshoptimizer reports (metres).
 pub fn simplify(m: &ColoredMesh, p: &SimplifyParams) -> (ColoredMesh, f32) {
@@ -29,29 +80,23 @@ pub fn simplify(m: &ColoredMesh, p: &SimplifyParams) -> (ColoredMesh, f32) {
         return (m.clone(), 0.0);
     }
     let indices: Vec<u32> = m.triangles.iter().flatten().copied().collect();
-    let bytes: Vec<u8> = m
-        .positions
-        .iter()
-        .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
-        .collect();
-    let adapter = meshopt::VertexDataAdapter::new(&bytes, 12, 0).expect("12-byte positions");
-    let mut error = 0.0f32;
-    let target = (p.max_triangles * 3).min(indices.len());
-    let out = meshopt::simplify(
+    let (out, error) = simplify_indices(
+        &m.positions,
         &indices,
-        &adapter,
-        target,
+        p.max_triangles * 3,
         p.max_error,
-        meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::Prune,
-        Some(&mut error),
+        false,
     );
-    let mut remap = vec![u32::MAX; m.positions.len()];
-    let mut res = ColoredMesh::default();
-    for &i in &out {
-        if remap[i as usize] == u32::MAX {
-            remap[i as usize] = res.positions.len() as u32;
-            res.positions.push(m.positions[i as usize]);
-            res.colors.push(m.colors[i as usize]);
+    let (remap, n) = compact(&out, m.positions.len());
+    let mut res = ColoredMesh {
+        positions: vec![[0.0; 3]; n],
+        colors: vec![[0; 3]; n],
+        triangles: Vec::new(),
+    };
+    for (old, &new) in remap.iter().enumerate() {
+        if new != u32::MAX {
+            res.positions[new as usize] = m.positions[old];
+            res.colors[new as usize] = m.colors[old];
         }
     }
     res.triangles = out

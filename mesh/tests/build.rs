@@ -168,3 +168,96 @@ fn bad_inputs_leave_no_scene_folder() {
         .collect();
     assert_eq!(left.len(), 1, "no temporary folders left: {left:?}");
 }
+
+#[test]
+fn a_textured_mesh_export_is_simplified_with_its_textures() {
+    let d = tempfile::tempdir().unwrap();
+    // A 4 × 2 m wall, finely tessellated (40 × 20 quads), two materials: the
+    // left half textured, the right half plain red.
+    let mut obj = String::from("mtllib w.mtl\n");
+    let (nx, ny) = (40, 20);
+    for j in 0..=ny {
+        for i in 0..=nx {
+            obj += &format!(
+                "v {} {} 0\nvt {} {}\n",
+                i as f64 * 0.1,
+                j as f64 * 0.1,
+                i as f64 / nx as f64,
+                j as f64 / ny as f64
+            );
+        }
+    }
+    let id = |i: usize, j: usize| j * (nx + 1) + i + 1;
+    for (mat, range) in [("wood", 0..nx / 2), ("red", nx / 2..nx)] {
+        obj += &format!("usemtl {mat}\n");
+        for j in 0..ny {
+            for i in range.clone() {
+                let (a, b, c, e) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                obj += &format!("f {a}/{a} {b}/{b} {c}/{c} {e}/{e}\n");
+            }
+        }
+    }
+    std::fs::write(d.path().join("w.obj"), obj).unwrap();
+    std::fs::write(
+        d.path().join("w.mtl"),
+        "newmtl wood\nKd 1 1 1\nmap_Kd wood.png\nnewmtl red\nKd 1 0 0\n",
+    )
+    .unwrap();
+    image::RgbaImage::from_pixel(8, 8, image::Rgba([120, 80, 40, 255]))
+        .save(d.path().join("wood.png"))
+        .unwrap();
+    let out = d.path().join("scene");
+    let params = BuildParams {
+        simplify: mesh::simplify::SimplifyParams {
+            max_triangles: 50,
+            max_error: 0.001,
+        },
+        ..Default::default()
+    };
+    let r = build(&[d.path().join("w.obj")], &out, &params).unwrap();
+    assert_eq!(r.extracted_triangles, 1600);
+    // Material borders are locked (texture seams stay), and an open wall is
+    // all border: its 120 rim vertices stay, the inside collapses.
+    assert!(r.triangles <= 200 && r.triangles >= 4, "{}", r.triangles);
+    let (m, _) = ingest::read_mesh(out.join("scene.glb")).unwrap();
+    // Still the same flat wall, Y-up as the OBJ was, both materials, the texture kept.
+    assert!(m
+        .positions
+        .iter()
+        .all(|p| p[2] == 0.0 && (0.0..=4.0).contains(&p[0]) && (0.0..=2.0).contains(&p[1])));
+    let area: f64 = m
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            0.5 * (((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])) as f64).abs()
+        })
+        .sum();
+    assert!((area - 8.0).abs() < 1e-4, "the wall keeps its area: {area}");
+    let wood = m.materials.iter().find(|x| x.name == "wood").unwrap();
+    assert_eq!(
+        wood.texture.as_ref().unwrap().image.get_pixel(3, 3).0,
+        [120, 80, 40, 255]
+    );
+    assert!(m
+        .materials
+        .iter()
+        .any(|x| x.name == "red" && x.base_color[0] == 1.0 && x.base_color[1] == 0.0));
+    // UVs still map positions: u = x / 4, v (top-left origin) = 1 − y / 2.
+    for (p, uv) in m.positions.iter().zip(&m.uvs) {
+        assert!(
+            (uv[0] - p[0] / 4.0).abs() < 1e-5 && (uv[1] - (1.0 - p[1] / 2.0)).abs() < 1e-5,
+            "{p:?} {uv:?}"
+        );
+    }
+    // A Z-up PLY becomes Y-up.
+    std::fs::write(d.path().join("t.ply"), "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 0 2\n3 0 1 2\n").unwrap();
+    build(
+        &[d.path().join("t.ply")],
+        &d.path().join("ply"),
+        &BuildParams::default(),
+    )
+    .unwrap();
+    let (t, _) = ingest::read_mesh(d.path().join("ply/scene.glb")).unwrap();
+    assert!(t.positions.contains(&[0.0, 2.0, 0.0]), "{:?}", t.positions);
+}

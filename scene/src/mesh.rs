@@ -1,7 +1,7 @@
 //! Triangle meshes with materials and textures.
 
 /// Which axis a mesh file treats as up. Scene products are always Y-up.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum UpAxis {
     Y,
     Z,

@@ -36,7 +36,8 @@ enum Command {
         #[arg(long)]
         check_crc: bool,
     },
-    /// Reconstruct a vertex-coloured glb scene folder from scans (first version).
+    /// Reconstruct a glb scene folder from scans, or re-orient and simplify a
+    /// textured mesh export (OBJ, PLY, glTF).
     Build {
         #[arg(required = true)]
         files: Vec<PathBuf>,
@@ -60,6 +61,9 @@ enum Command {
         /// Oriented object boxes to label faces with (objects.json).
         #[arg(long)]
         objects: Option<PathBuf>,
+        /// Up axis of a mesh input: y or z (default: OBJ/glTF y, PLY z).
+        #[arg(long, value_parser = ["y", "z"])]
+        mesh_up: Option<String>,
         /// Also drop statistical outliers per setup (k 20, σ 2; Open3D's definition).
         #[arg(long)]
         statistical_outliers: bool,
@@ -139,6 +143,7 @@ fn run(cli: Cli) -> Result<()> {
             truncation,
             no_carve,
             objects,
+            mesh_up,
             statistical_outliers,
             max_triangles,
             max_error,
@@ -166,6 +171,13 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 objects,
                 outliers: statistical_outliers.then_some((20, 2.0)),
+                mesh_up: mesh_up.map(|u| {
+                    if u == "z" {
+                        scene::UpAxis::Z
+                    } else {
+                        scene::UpAxis::Y
+                    }
+                }),
                 ..Default::default()
             };
             let report = mesh::build::build(&files, &out, &params)?;
