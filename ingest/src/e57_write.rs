@@ -109,10 +109,7 @@ pub fn write_e57<'a>(
     path: &Path,
     setups: impl IntoIterator<Item = (SetupSpec, Box<dyn Iterator<Item = RawPoint> + 'a>)>,
 ) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let dir = scene::output::folder_of(path);
     let tmp = tempfile::Builder::new()
         .prefix(".e57-")
         .suffix(".partial")

@@ -310,10 +310,7 @@ fn write_scene_folder(
     offset: [f64; 3],
 ) -> Result<Option<usize>, BuildError> {
     // Everything is written into a temporary folder beside `out`, then renamed.
-    let parent = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let parent = scene::output::folder_of(out);
     std::fs::create_dir_all(parent).map_err(|e| BuildError::Write {
         path: parent.to_path_buf(),
         message: e.to_string(),

@@ -159,14 +159,10 @@ pub fn build_cloud(
         path: out.to_path_buf(),
         message: e.to_string(),
     };
-    let out_dir = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
+    let out_dir = scene::output::folder_of(out);
     let spill_dir = tempfile::Builder::new()
         .prefix(".scan2scene-")
-        .tempdir_in(&out_dir)
+        .tempdir_in(out_dir)
         .map_err(write_err)?;
 
     let results = for_each_setup_parallel(files, &setups, |file, r| {

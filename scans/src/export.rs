@@ -173,10 +173,7 @@ pub fn write_scans(
 ) -> Result<Vec<SetupTruth>, String> {
     let ptx_tmp = match ptx {
         Some(p) => {
-            let dir = p
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
+            let dir = scene::output::folder_of(p);
             Some(
                 tempfile::Builder::new()
                     .prefix(".ptx-")

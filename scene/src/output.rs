@@ -16,10 +16,7 @@ pub struct AtomicFile {
 impl AtomicFile {
     pub fn create(path: impl AsRef<Path>) -> io::Result<Self> {
         let path = path.as_ref().to_path_buf();
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
+        let dir = folder_of(&path).to_path_buf();
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -50,6 +47,14 @@ impl AtomicFile {
         tmp.persist(&self.path).map_err(|e| e.error)?;
         Ok(())
     }
+}
+
+/// The folder a file at `path` lives in (`.` for a bare file name): where
+/// its temporary sibling goes.
+pub fn folder_of(path: &Path) -> &Path {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
 }
 
 /// Write `bytes` to `path` atomically.
