@@ -443,32 +443,12 @@ fn build_from_mesh(
     }
     let flat: Vec<u32> = kept.iter().flat_map(|(_, t)| *t).collect();
     let (remap, n) = crate::simplify::compact(&flat, m.positions.len());
-    let pick = |attr: &Vec<[f32; 3]>| -> Vec<[f32; 3]> {
-        let mut v = vec![[0.0; 3]; if attr.is_empty() { 0 } else { n }];
-        for (old, &new) in remap.iter().enumerate() {
-            if new != u32::MAX && !attr.is_empty() {
-                v[new as usize] = attr[old];
-            }
-        }
-        v
-    };
-    let mut uvs = vec![[0.0f32; 2]; if m.uvs.is_empty() { 0 } else { n }];
-    let mut colors = vec![[0u8; 4]; if m.colors.is_empty() { 0 } else { n }];
-    for (old, &new) in remap.iter().enumerate() {
-        if new != u32::MAX {
-            if !m.uvs.is_empty() {
-                uvs[new as usize] = m.uvs[old];
-            }
-            if !m.colors.is_empty() {
-                colors[new as usize] = m.colors[old];
-            }
-        }
-    }
+    let carry = |a| crate::simplify::remap_attribute(a, &remap, n);
     let mesh = Mesh {
-        positions: pick(&m.positions).into_iter().map(to_scene).collect(),
-        normals: pick(&m.normals).into_iter().map(to_scene).collect(),
-        uvs,
-        colors,
+        positions: carry(&m.positions).into_iter().map(to_scene).collect(),
+        normals: carry(&m.normals).into_iter().map(to_scene).collect(),
+        uvs: crate::simplify::remap_attribute(&m.uvs, &remap, n),
+        colors: crate::simplify::remap_attribute(&m.colors, &remap, n),
         triangles: kept
             .iter()
             .map(|(_, t)| t.map(|i| remap[i as usize]))

@@ -73,6 +73,21 @@ pub fn compact(indices: &[u32], n_vertices: usize) -> (Vec<u32>, usize) {
     (remap, n)
 }
 
+/// A per-vertex attribute carried through [`compact`]'s `remap`; an absent
+/// (empty) attribute stays empty.
+pub fn remap_attribute<T: Copy + Default>(attr: &[T], remap: &[u32], n: usize) -> Vec<T> {
+    if attr.is_empty() {
+        return Vec::new();
+    }
+    let mut v = vec![T::default(); n];
+    for (old, &new) in remap.iter().enumerate() {
+        if new != u32::MAX {
+            v[new as usize] = attr[old];
+        }
+    }
+    v
+}
+
 /// The simplified mesh, with unused vertices dropped (order kept), and the
 /// error meshoptimizer reports (metres).
 pub fn simplify(m: &ColoredMesh, p: &SimplifyParams) -> (ColoredMesh, f32) {
@@ -89,16 +104,10 @@ pub fn simplify(m: &ColoredMesh, p: &SimplifyParams) -> (ColoredMesh, f32) {
     );
     let (remap, n) = compact(&out, m.positions.len());
     let mut res = ColoredMesh {
-        positions: vec![[0.0; 3]; n],
-        colors: vec![[0; 3]; n],
+        positions: remap_attribute(&m.positions, &remap, n),
+        colors: remap_attribute(&m.colors, &remap, n),
         triangles: Vec::new(),
     };
-    for (old, &new) in remap.iter().enumerate() {
-        if new != u32::MAX {
-            res.positions[new as usize] = m.positions[old];
-            res.colors[new as usize] = m.colors[old];
-        }
-    }
     res.triangles = out
         .chunks_exact(3)
         .map(|t| {
