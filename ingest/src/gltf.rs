@@ -158,6 +158,7 @@ pub fn read_mesh(src: &Source, resolver: &dyn Resolver) -> Result<(Mesh, Vec<Str
         textures.push(Some(Texture {
             source: name,
             image: decoded.to_rgba8(),
+            jpeg_quality: None,
         }));
     }
     let mut mesh = Mesh {

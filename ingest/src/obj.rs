@@ -26,6 +26,7 @@ pub fn load_texture(resolver: &dyn Resolver, uri: &str) -> Result<Texture> {
     Ok(Texture {
         source: uri.to_string(),
         image: img.to_rgba8(),
+        jpeg_quality: None,
     })
 }
 

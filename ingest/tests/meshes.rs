@@ -333,6 +333,7 @@ fn glb_written_by_scene_reads_back() {
                 texture: Some(scene::Texture {
                     source: "t".into(),
                     image: tex,
+                    jpeg_quality: None,
                 }),
             },
         ],

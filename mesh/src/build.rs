@@ -38,6 +38,21 @@ pub struct BuildParams {
     /// on the sample house (k 20, σ 2) it took 3 % of the points and lowered
     /// F at 2 cm from 0.979 to 0.974 (recall 0.961 → 0.951, precision equal).
     pub outliers: Option<(usize, f64)>,
+    pub cleanup: crate::cleanup::CleanupParams,
+    /// UV atlas and baked texture pages; `None`: vertex colours only.
+    pub texture: Option<crate::texture::TextureParams>,
+    /// Points nearer than this to their own scanner (metres) are dropped:
+    /// the tripod, the operator, spikes at the origin.
+    pub min_range: f64,
+    /// Keep only points inside this box (file coordinates, Z-up:
+    /// min x, y, z, max x, y, z).
+    pub crop: Option<[f64; 6]>,
+    /// Level the scans when the estimated floor tilt is at least this many
+    /// degrees (`Some(0.0)`: always; `None`: never).
+    pub level_min_tilt_deg: Option<f64>,
+    /// Rebuild even when the scene folder is up to date.
+    #[serde(skip)]
+    pub force: bool,
 }
 
 impl Default for BuildParams {
@@ -53,14 +68,26 @@ impl Default for BuildParams {
             objects: None,
             outliers: None,
             mesh_up: None,
+            cleanup: Default::default(),
+            texture: Some(Default::default()),
+            min_range: 0.3,
+            crop: None,
+            level_min_tilt_deg: Some(0.2),
+            force: false,
         }
     }
 }
 
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct BuildReport {
     pub setups: usize,
     pub points_in: u64,
+    /// Dropped for lying within `min_range` of their scanner.
+    pub near_scanner: u64,
+    /// Dropped by the crop box.
+    pub cropped: u64,
+    pub levelling: Option<crate::level::Levelling>,
+    pub levelled: bool,
     pub after_voxel: u64,
     pub carved: u64,
     pub outliers: u64,
@@ -68,12 +95,18 @@ pub struct BuildReport {
     pub extracted_triangles: usize,
     /// Largest deviation simplification introduced (metres).
     pub simplify_error: f32,
+    pub cleanup: crate::cleanup::CleanupReport,
+    pub texture: Option<crate::texture::TextureReport>,
     pub labelled_triangles: Option<usize>,
     pub vertices: usize,
     pub triangles: usize,
     pub offset_file: [f64; 3],
-    /// Seconds per stage (kept out of scene.json so reruns give the same bytes).
+    /// Seconds per stage (timings.json; kept out of scene.json so reruns
+    /// give the same bytes).
     pub timings: Vec<(String, f64)>,
+    /// The scene folder was current: nothing was rebuilt.
+    #[serde(default)]
+    pub up_to_date: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -106,20 +139,125 @@ fn file_hash(path: &Path) -> Result<String, BuildError> {
         if n == 0 {
             break;
         }
-        for &b in &buf[..n] {
-            h = (h ^ b as u64).wrapping_mul(0x100000001b3);
-        }
+        h = fnv1a_raw(&buf[..n], h);
     }
     Ok(format!("fnv1a64:{h:016x}"))
 }
 
-pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildReport, BuildError> {
-    let mut timings = Vec::new();
-    let mut t = Instant::now();
-    let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
-        timings.push((name.to_string(), t.elapsed().as_secs_f64()));
-        t = Instant::now();
+fn fnv1a_raw(bytes: &[u8], mut h: u64) -> u64 {
+    for &b in bytes {
+        h = (h ^ b as u64).wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+fn fnv1a(bytes: &[u8], h: u64) -> String {
+    format!("fnv1a64:{:016x}", fnv1a_raw(bytes, h))
+}
+
+/// What a build depends on: the tool version, every input's content (and
+/// the objects file's), and the parameters.
+struct BuildKey {
+    key: String,
+    inputs: Vec<serde_json::Value>,
+}
+
+fn build_key(inputs: &[PathBuf], p: &BuildParams) -> Result<BuildKey, BuildError> {
+    let mut listed = Vec::new();
+    for i in inputs {
+        listed.push(json!({"path": i.display().to_string(), "hash": file_hash(i)?}));
+    }
+    let objects = match &p.objects {
+        Some(o) => Some(file_hash(o)?),
+        None => None,
     };
+    let all = json!({
+        "tool": env!("CARGO_PKG_VERSION"),
+        "inputs": listed.iter().map(|v| &v["hash"]).collect::<Vec<_>>(),
+        "objects": objects,
+        "parameters": p,
+    });
+    let bytes = serde_json::to_vec(&all).expect("plain data");
+    Ok(BuildKey {
+        key: fnv1a(&bytes, 0xcbf29ce484222325),
+        inputs: listed,
+    })
+}
+
+/// Whether `out` already holds what this build would write: scene.json with
+/// the same build key, and every output it lists with the hash it lists.
+/// Then its recorded counts are the report.
+fn up_to_date(out: &Path, key: &str) -> Option<BuildReport> {
+    let text = std::fs::read(out.join("scene.json")).ok()?;
+    let sj: serde_json::Value = serde_json::from_slice(&text).ok()?;
+    if sj["build_key"].as_str()? != key {
+        return None;
+    }
+    for (name, hash) in sj["outputs"].as_object()? {
+        if file_hash(&out.join(name)).ok()?.as_str() != hash.as_str()? {
+            return None;
+        }
+    }
+    let mut counts = sj["stages"].clone();
+    counts["timings"] = json!([]);
+    serde_json::from_value(counts).ok()
+}
+
+/// Stage-by-stage progress for a user interface; every method defaults to
+/// nothing.
+pub trait Progress: Sync {
+    /// A stage starts; `total` is its amount of work (0: unknown).
+    fn begin(&self, _stage: &str, _total: u64) {}
+    fn advance(&self, _amount: u64) {}
+    fn end(&self, _stage: &str, _seconds: f64) {}
+}
+
+/// No progress shown.
+pub struct Quiet;
+impl Progress for Quiet {}
+
+/// Times stages and tells `progress` when each begins and ends.
+struct Stages<'a> {
+    progress: &'a dyn Progress,
+    current: Option<(String, Instant)>,
+    timings: Vec<(String, f64)>,
+}
+
+impl<'a> Stages<'a> {
+    fn new(progress: &'a dyn Progress) -> Self {
+        Self {
+            progress,
+            current: None,
+            timings: Vec::new(),
+        }
+    }
+
+    fn begin(&mut self, stage: &str, total: u64) {
+        self.finish();
+        self.progress.begin(stage, total);
+        self.current = Some((stage.to_string(), Instant::now()));
+    }
+
+    fn finish(&mut self) {
+        if let Some((stage, t)) = self.current.take() {
+            let s = t.elapsed().as_secs_f64();
+            self.progress.end(&stage, s);
+            self.timings.push((stage, s));
+        }
+    }
+}
+
+pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildReport, BuildError> {
+    build_with_progress(inputs, out, p, &Quiet)
+}
+
+pub fn build_with_progress(
+    inputs: &[PathBuf],
+    out: &Path,
+    p: &BuildParams,
+    progress: &dyn Progress,
+) -> Result<BuildReport, BuildError> {
+    let mut stages = Stages::new(progress);
     // A bad objects file fails before any heavy work.
     let objects = match &p.objects {
         Some(path) => {
@@ -132,6 +270,13 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         }
         None => None,
     };
+    if !p.force {
+        if let Some(mut r) = up_to_date(out, &build_key(inputs, p)?.key) {
+            tracing::info!("{}: up to date", out.display());
+            r.up_to_date = true;
+            return Ok(r);
+        }
+    }
     if let [single] = inputs {
         let src = ingest::Source::file(single);
         let is_mesh = match ingest::Format::detect(&src)? {
@@ -150,49 +295,98 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
     if refs.is_empty() {
         return Err(BuildError::Input("no scan setups in the inputs".into()));
     }
+    let records: u64 = set
+        .files
+        .iter()
+        .flat_map(|f| f.setups.iter().filter_map(|s| s.records))
+        .sum();
+    stages.begin("read+voxel", records);
     // Per setup, a voxel cloud relative to the offset (file axes, Z-up).
-    let clouds: Vec<(SetupPoints, u64)> = for_each_setup_parallel(&set.files, &refs, |f, r| {
-        let mut grid = VoxelGrid::centred(p.voxel);
-        let mut n = 0u64;
-        f.read_setup(r.setup, r.id, &opts, &mut |c: &PointChunk| {
-            n += c.len() as u64;
-            for i in 0..c.len() {
-                let q = c.positions[i];
-                grid.add(
-                    [q[0] - offset[0], q[1] - offset[1], q[2] - offset[2]],
-                    0.0,
-                    c.color.get(i).copied().unwrap_or([180; 3]),
-                    r.id,
-                );
-            }
-            Ok(())
-        })?;
-        let o = f.setups[r.setup].pose.translation();
-        let cents = grid.centroids();
-        Ok((
-            SetupPoints {
-                origin: [o[0] - offset[0], o[1] - offset[1], o[2] - offset[2]],
-                points: cents.iter().map(|c| c.0.map(|v| v as f32)).collect(),
-                colors: cents.iter().map(|c| c.2).collect(),
-            },
-            n,
-        ))
-    })
-    .into_iter()
-    .collect::<ingest::Result<_>>()?;
-    let points_in: u64 = clouds.iter().map(|c| c.1).sum();
+    let clouds: Vec<(SetupPoints, [u64; 3])> =
+        for_each_setup_parallel(&set.files, &refs, |f, r| {
+            let mut grid = VoxelGrid::centred(p.voxel);
+            let (mut n, mut near, mut cropped) = (0u64, 0u64, 0u64);
+            let o = f.setups[r.setup].pose.translation();
+            let min_r2 = p.min_range * p.min_range;
+            f.read_setup(r.setup, r.id, &opts, &mut |c: &PointChunk| {
+                n += c.len() as u64;
+                progress.advance(c.len() as u64);
+                for i in 0..c.len() {
+                    let q = c.positions[i];
+                    let d2 = (q[0] - o[0]).powi(2) + (q[1] - o[1]).powi(2) + (q[2] - o[2]).powi(2);
+                    if d2 < min_r2 {
+                        near += 1;
+                        continue;
+                    }
+                    if let Some(b) = &p.crop {
+                        if (0..3).any(|k| q[k] < b[k] || q[k] > b[k + 3]) {
+                            cropped += 1;
+                            continue;
+                        }
+                    }
+                    grid.add(
+                        [q[0] - offset[0], q[1] - offset[1], q[2] - offset[2]],
+                        0.0,
+                        c.color.get(i).copied().unwrap_or([180; 3]),
+                        r.id,
+                    );
+                }
+                Ok(())
+            })?;
+            let cents = grid.centroids();
+            Ok((
+                SetupPoints {
+                    origin: [o[0] - offset[0], o[1] - offset[1], o[2] - offset[2]],
+                    points: cents.iter().map(|c| c.0.map(|v| v as f32)).collect(),
+                    colors: cents.iter().map(|c| c.2).collect(),
+                },
+                [n, near, cropped],
+            ))
+        })
+        .into_iter()
+        .collect::<ingest::Result<_>>()?;
+    let total = |k: usize| clouds.iter().map(|c| c.1[k]).sum::<u64>();
+    let (points_in, near_scanner, cropped) = (total(0), total(1), total(2));
     let mut clouds: Vec<SetupPoints> = clouds.into_iter().map(|c| c.0).collect();
     let after_voxel: u64 = clouds.iter().map(|c| c.points.len() as u64).sum();
     if after_voxel < 100 {
         return Err(BuildError::Input(format!(
-            "{} points after down-sampling: too few to build a surface",
-            after_voxel
+            "{} points after down-sampling{}: too few to build a surface",
+            after_voxel,
+            if p.crop.is_some() {
+                " and cropping"
+            } else {
+                ""
+            }
         )));
     }
-    lap("read+voxel", &mut timings);
+
+    // Levelling: estimated on every 4th point of every setup.
+    let mut levelling = None;
+    let mut levelled = false;
+    if let Some(min_tilt) = p.level_min_tilt_deg {
+        stages.begin("level", 0);
+        let sample: Vec<[f32; 3]> = clouds
+            .iter()
+            .flat_map(|c| c.points.iter().step_by(4).copied())
+            .collect();
+        levelling = crate::level::estimate(&sample, 0.08);
+        if let Some(l) = &levelling {
+            if l.tilt_deg >= min_tilt {
+                levelled = true;
+                for c in clouds.iter_mut() {
+                    c.origin = l.apply(c.origin);
+                    for q in c.points.iter_mut() {
+                        *q = l.apply_f32(*q);
+                    }
+                }
+            }
+        }
+    }
 
     let mut carved = 0u64;
     if let (Some(bin), true) = (p.carve_bin_deg, clouds.len() > 1) {
+        stages.begin("carve", 0);
         let views: Vec<SetupCloud> = clouds
             .iter()
             .map(|c| SetupCloud {
@@ -213,12 +407,12 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
             c.points = crate::clean::apply(&c.points, &k);
             c.colors = crate::clean::apply(&c.colors, &k);
         }
-        lap("carve", &mut timings);
     }
 
     // Statistical outliers per setup (Open3D's definition), when asked for.
     let mut outliers = 0u64;
     if let Some((k, ratio)) = p.outliers {
+        stages.begin("outliers", clouds.len() as u64);
         for c in clouds.iter_mut() {
             if c.points.len() <= k {
                 continue;
@@ -229,32 +423,31 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
             c.points = crate::clean::apply(&c.points, &keep);
             c.colors = crate::clean::apply(&c.colors, &keep);
         }
-        lap("outliers", &mut timings);
     }
     let mut tsdf = Tsdf::new(TsdfParams {
         voxel: p.tsdf_voxel,
         truncation: p.truncation,
         min_weight: p.min_weight,
     });
+    stages.begin("tsdf", clouds.iter().map(|c| c.points.len() as u64).sum());
     for c in &clouds {
         tsdf.integrate(c.origin, &c.points, &c.colors);
+        progress.advance(c.points.len() as u64);
     }
-    lap("tsdf", &mut timings);
+    stages.begin("extract", 0);
     let extracted = tsdf.extract();
-    lap("extract", &mut timings);
     if extracted.triangles.is_empty() {
         return Err(BuildError::Input(
             "no surface could be extracted (too few overlapping observations)".into(),
         ));
     }
-    let (surface, simplify_error) = crate::simplify::simplify(&extracted, &p.simplify);
-    lap("simplify", &mut timings);
-    let mesh = Mesh {
-        positions: surface
-            .positions
-            .iter()
-            .map(|q| scan_to_scene([q[0] as f64, q[1] as f64, q[2] as f64]).map(|v| v as f32))
-            .collect(),
+    stages.begin("simplify", 0);
+    let (mut surface, simplify_error) = crate::simplify::simplify(&extracted, &p.simplify);
+    stages.begin("cleanup", 0);
+    let cleanup = crate::cleanup::clean_mesh(&mut surface, &p.cleanup);
+    let to_scene = |q: &[f32; 3]| scan_to_scene(q.map(|v| v as f64)).map(|v| v as f32);
+    let coloured = Mesh {
+        positions: surface.positions.iter().map(to_scene).collect(),
         colors: surface
             .colors
             .iter()
@@ -270,31 +463,96 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
         up: Some(UpAxis::Y),
         ..Default::default()
     };
-    let labelled_triangles = write_scene_folder(
-        out,
-        p,
-        &mesh,
-        inputs,
-        objects.as_deref(),
-        refs.len(),
-        offset,
-    )?;
-    lap("write", &mut timings);
-    Ok(BuildReport {
+    let mut texture_report = None;
+    let mesh = match &p.texture {
+        None => coloured.clone(),
+        Some(tp) => {
+            stages.begin("texture", 0);
+            let mut samples = crate::texture::ColourSamples::default();
+            for (i, c) in clouds.iter().enumerate() {
+                samples.origins.push(c.origin.map(|v| v as f32));
+                samples.points.extend_from_slice(&c.points);
+                samples.colors.extend_from_slice(&c.colors);
+                samples
+                    .setup
+                    .extend(std::iter::repeat_n(i as u16, c.points.len()));
+            }
+            drop(clouds);
+            let (t, r) = crate::texture::texture(&surface, &samples, tp);
+            texture_report = Some(r);
+            Mesh {
+                positions: t.positions.iter().map(to_scene).collect(),
+                uvs: t.uvs,
+                triangles: t.triangles,
+                triangle_material: t.triangle_page,
+                materials: t
+                    .pages
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, page)| Material {
+                        name: format!("scan_page_{i}"),
+                        base_color: [1.0; 4],
+                        texture: Some(scene::Texture {
+                            source: format!("baked page {i}"),
+                            image: image::DynamicImage::ImageRgb8(page).to_rgba8(),
+                            jpeg_quality: tp.jpeg_quality,
+                        }),
+                    })
+                    .collect(),
+                offset: scan_to_scene(offset),
+                up: Some(UpAxis::Y),
+                ..Default::default()
+            }
+        }
+    };
+    let mut report = BuildReport {
         setups: refs.len(),
         points_in,
+        near_scanner,
+        cropped,
+        levelling,
+        levelled,
         after_voxel,
         carved,
         outliers,
         tsdf_grid_points: tsdf.len(),
         extracted_triangles: extracted.triangles.len(),
         simplify_error,
-        labelled_triangles,
+        cleanup,
+        texture: texture_report,
+        labelled_triangles: None,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         offset_file: offset,
-        timings,
-    })
+        timings: stages.timings.clone(),
+        up_to_date: false,
+    };
+    stages.begin("write", 0);
+    report.labelled_triangles = write_scene_folder(
+        out,
+        p,
+        &SceneFolder {
+            mesh: &mesh,
+            preview: &coloured,
+            inputs,
+            objects: objects.as_deref(),
+            report: &report,
+        },
+    )?;
+    stages.finish();
+    report.timings = stages.timings;
+    Ok(report)
+}
+
+/// What goes into a scene folder besides the parameters.
+struct SceneFolder<'a> {
+    mesh: &'a Mesh,
+    /// A vertex-coloured version of `mesh` for preview.png.
+    preview: &'a Mesh,
+    inputs: &'a [PathBuf],
+    objects: Option<&'a [crate::semantics::ObjectBox]>,
+    /// Counts go into scene.json, timings into timings.json.
+    report: &'a BuildReport,
 }
 
 /// The scene folder: `<name>.glb`, preview.png, semantic files (with
@@ -303,12 +561,16 @@ pub fn build(inputs: &[PathBuf], out: &Path, p: &BuildParams) -> Result<BuildRep
 fn write_scene_folder(
     out: &Path,
     p: &BuildParams,
-    mesh: &Mesh,
-    inputs: &[PathBuf],
-    objects: Option<&[crate::semantics::ObjectBox]>,
-    setups: usize,
-    offset: [f64; 3],
+    folder: &SceneFolder,
 ) -> Result<Option<usize>, BuildError> {
+    let SceneFolder {
+        mesh,
+        preview,
+        inputs,
+        objects,
+        report,
+    } = *folder;
+    let offset = report.offset_file;
     // Everything is written into a temporary folder beside `out`, then renamed.
     let parent = scene::output::folder_of(out);
     std::fs::create_dir_all(parent).map_err(|e| BuildError::Write {
@@ -329,7 +591,7 @@ fn write_scene_folder(
     let glb = tmp.path().join(format!("{}.glb", p.name));
     scene::glb::write_glb(&glb, mesh).map_err(|m| werr(&glb, m))?;
     // preview.png: top-down, ceiling cut at 1.8 m above the floor, 2 cm pixels.
-    if let Some(img) = crate::preview::render_top(mesh, 0.02, 2048, 1.8) {
+    if let Some(img) = crate::preview::render_top(preview, 0.02, 2048, 1.8) {
         let pv = tmp.path().join("preview.png");
         let mut png = std::io::Cursor::new(Vec::new());
         img.write_to(&mut png, image::ImageFormat::Png)
@@ -356,26 +618,47 @@ fn write_scene_folder(
             "labelled_triangles": n,
         });
     }
-    let mut inputs_json = Vec::new();
-    for i in inputs {
-        inputs_json.push(json!({"path": i.display().to_string(), "hash": file_hash(i)?}));
+    let key = build_key(inputs, p)?;
+    // Hashes of what was written, so a rerun can tell the folder is intact.
+    let mut outputs = serde_json::Map::new();
+    let mut names: Vec<String> = std::fs::read_dir(tmp.path())
+        .map_err(|e| werr(tmp.path(), e.to_string()))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    names.sort();
+    for n in names {
+        outputs.insert(n.clone(), file_hash(&tmp.path().join(&n))?.into());
     }
+    let mut counts = serde_json::to_value(report).expect("plain data");
+    counts.as_object_mut().expect("an object").remove("timings");
+    counts["labelled_triangles"] = json!(labelled_triangles);
+    let levelling = report.levelling.filter(|_| report.levelled);
     let scene_json = json!({
         "tool": format!("scan2scene {}", env!("CARGO_PKG_VERSION")),
         "name": p.name,
-        "inputs": inputs_json,
+        "build_key": key.key,
+        "inputs": key.inputs,
         "parameters": p,
         "glb": format!("{}.glb", p.name),
         "frame": {"up": [0, 1, 0], "front": [0, 0, -1], "units": "metres"},
         "habitat_stage": {"up": [0, 1, 0], "front": [0, 0, -1]},
         "offset_scene": scan_to_scene(offset),
         "offset_file": offset,
+        // scene = transform_file_to_scene · levelling_rotation · (file − offset_file)
+        "levelling_rotation": levelling.map(|l| l.rotation).unwrap_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
         "transform_file_to_scene": scene::SCAN_TO_SCENE,
-        "setups": setups,
+        "setups": report.setups,
         "vertices": mesh.positions.len(),
         "triangles": mesh.triangles.len(),
         "semantic": semantic_json,
+        "stages": counts,
+        "outputs": outputs,
     });
+    // Timings change from run to run: their own file, outside the
+    // byte-identical set (and outside `outputs`).
+    let tj = tmp.path().join("timings.json");
+    scene::output::write_json(&tj, &json!({"seconds": report.timings}))
+        .map_err(|e| werr(&tj, e.to_string()))?;
     let sj = tmp.path().join("scene.json");
     scene::output::write_json(&sj, &scene_json).map_err(|e| werr(&sj, e.to_string()))?;
     if out.exists() {
@@ -461,21 +744,38 @@ fn build_from_mesh(
         },
         up: Some(UpAxis::Y),
     };
-    let labelled_triangles =
-        write_scene_folder(out, p, &mesh, &[input.to_path_buf()], objects, 0, m.offset)?;
-    Ok(BuildReport {
+    let mut report = BuildReport {
         setups: 0,
         points_in: 0,
+        near_scanner: 0,
+        cropped: 0,
+        levelling: None,
+        levelled: false,
         after_voxel: 0,
         carved: 0,
         outliers: 0,
         tsdf_grid_points: 0,
         extracted_triangles: n_tris,
         simplify_error: error,
-        labelled_triangles,
+        cleanup: Default::default(),
+        texture: None,
+        labelled_triangles: None,
         vertices: mesh.positions.len(),
         triangles: mesh.triangles.len(),
         offset_file: m.offset,
         timings: vec![("mesh".into(), t0.elapsed().as_secs_f64())],
-    })
+        up_to_date: false,
+    };
+    report.labelled_triangles = write_scene_folder(
+        out,
+        p,
+        &SceneFolder {
+            mesh: &mesh,
+            preview: &mesh,
+            inputs: &[input.to_path_buf()],
+            objects,
+            report: &report,
+        },
+    )?;
+    Ok(report)
 }

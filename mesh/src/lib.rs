@@ -6,13 +6,16 @@
 pub mod build;
 pub mod carve;
 pub mod clean;
+pub mod cleanup;
 pub mod cloud;
 pub mod grid_hash;
+pub mod level;
 pub mod neighbours;
 pub mod normals;
 pub mod preview;
 pub mod quality;
 pub mod semantics;
 pub mod simplify;
+pub mod texture;
 pub mod tsdf;
 pub mod voxel;

@@ -15,6 +15,70 @@ fn truth_points(dir: &std::path::Path) -> Vec<[f32; 3]> {
     pts
 }
 
+fn linear_to_srgb(c: f32) -> f32 {
+    let s = if c <= 0.0031308 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    s * 255.0
+}
+
+/// The baked texture under each face's centre against the flat colour of
+/// the truth surface nearest to it (the virtual scanner's RGB is that colour
+/// with σ 3 noise).
+fn texture_matches_truth_colours(ours: &scene::Mesh, truth: &scene::Mesh) {
+    use parry3d::math::{Isometry, Point};
+    use parry3d::query::PointQueryWithLocation;
+    assert!(ours.colors.is_empty() && ours.uvs.len() == ours.positions.len());
+    assert!(!ours.materials.is_empty());
+    let pages: Vec<&image::RgbaImage> = ours
+        .materials
+        .iter()
+        .map(|m| &m.texture.as_ref().expect("every page is textured").image)
+        .collect();
+    let tm = parry3d::shape::TriMesh::new(
+        truth.positions.iter().map(|p| Point::from(*p)).collect(),
+        truth.triangles.clone(),
+    )
+    .unwrap();
+    let mut errors = Vec::new();
+    for (f, t) in ours.triangles.iter().enumerate().step_by(7) {
+        let c = [0, 1, 2].map(|k| {
+            t.iter()
+                .map(|&v| ours.positions[v as usize][k])
+                .sum::<f32>()
+                / 3.0
+        });
+        let uv = [0, 1].map(|k| t.iter().map(|&v| ours.uvs[v as usize][k]).sum::<f32>() / 3.0);
+        let img = pages[ours.triangle_material[f] as usize];
+        let x = ((uv[0] * img.width() as f32) as u32).min(img.width() - 1);
+        let y = ((uv[1] * img.height() as f32) as u32).min(img.height() - 1);
+        let got = img.get_pixel(x, y).0;
+        let (proj, (face, _)) =
+            tm.project_point_and_get_location(&Isometry::identity(), &Point::from(c), false);
+        if (proj.point - Point::from(c)).norm() > 0.005 {
+            continue; // Off the truth surface (a person, a filled hole's edge).
+        }
+        let want = truth.materials[truth.triangle_material[face as usize] as usize].base_color;
+        let e = (0..3)
+            .map(|k| (got[k] as f32 - linear_to_srgb(want[k])).abs())
+            .fold(0f32, f32::max);
+        errors.push(e);
+    }
+    errors.sort_by(f32::total_cmp);
+    let q = |p: f64| errors[((errors.len() - 1) as f64 * p) as usize];
+    eprintln!(
+        "texture colour error over {} faces: median {}, 90th percentile {}",
+        errors.len(),
+        q(0.5),
+        q(0.9)
+    );
+    assert!(errors.len() > 10_000, "{}", errors.len());
+    assert!(q(0.5) <= 4.0, "median colour error {}", q(0.5));
+    assert!(q(0.9) <= 12.0, "90th percentile colour error {}", q(0.9));
+}
+
 #[test]
 fn a_virtual_house_is_reconstructed_within_2_cm() {
     let d = tempfile::tempdir().unwrap();
@@ -39,8 +103,8 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     assert!(report.triangles > 100_000, "{}", report.triangles);
     let (ours, _) = ingest::read_mesh(out.join("house.glb")).unwrap();
     assert_eq!(ours.triangles.len(), report.triangles);
-    assert_eq!(ours.colors.len(), ours.positions.len());
     let (truth, _) = ingest::read_mesh(d.path().join("truth/mesh.glb")).unwrap();
+    texture_matches_truth_colours(&ours, &truth);
     let f = mesh::quality::fscore(
         (&ours.positions, &ours.triangles),
         (&truth.positions, &truth.triangles),

@@ -126,12 +126,24 @@ pub fn glb_bytes(mesh: &Mesh) -> Result<Vec<u8>, String> {
     for m in mats {
         let mut pbr = serde_json::json!({"baseColorFactor": m.base_color, "metallicFactor": 0.0, "roughnessFactor": 1.0});
         if let Some(t) = &m.texture {
-            let mut png = std::io::Cursor::new(Vec::new());
-            t.image
-                .write_to(&mut png, image::ImageFormat::Png)
-                .map_err(|e| format!("encoding texture {}: {e}", t.source))?;
-            let v = b.view(png.get_ref(), None);
-            images.push(serde_json::json!({"bufferView": v, "mimeType": "image/png"}));
+            let mut bytes = std::io::Cursor::new(Vec::new());
+            let mime = match t.jpeg_quality {
+                None => {
+                    t.image
+                        .write_to(&mut bytes, image::ImageFormat::Png)
+                        .map_err(|e| format!("encoding texture {}: {e}", t.source))?;
+                    "image/png"
+                }
+                Some(q) => {
+                    let rgb = image::DynamicImage::ImageRgba8(t.image.clone()).to_rgb8();
+                    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, q.clamp(1, 100))
+                        .encode_image(&rgb)
+                        .map_err(|e| format!("encoding texture {}: {e}", t.source))?;
+                    "image/jpeg"
+                }
+            };
+            let v = b.view(bytes.get_ref(), None);
+            images.push(serde_json::json!({"bufferView": v, "mimeType": mime}));
             textures.push(serde_json::json!({"source": images.len() - 1, "sampler": 0}));
             pbr["baseColorTexture"] = serde_json::json!({"index": textures.len() - 1});
         }

@@ -12,6 +12,9 @@ pub struct Texture {
     /// Where it came from (file name or `image #N` inside a glb), for messages.
     pub source: String,
     pub image: image::RgbaImage,
+    /// How the glb stores it: `None` PNG (lossless, keeps alpha), `Some(q)`
+    /// JPEG at quality q (alpha dropped; scanned colour is opaque).
+    pub jpeg_quality: Option<u8>,
 }
 
 #[derive(Clone, Debug)]

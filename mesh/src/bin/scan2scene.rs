@@ -73,6 +73,38 @@ enum Command {
         /// Largest deviation simplification may introduce, metres.
         #[arg(long, default_value_t = 0.005)]
         max_error: f32,
+        /// Connected pieces with less area (m²) are dropped as debris.
+        #[arg(long, default_value_t = 0.0004)]
+        min_piece_area: f32,
+        /// Close horizontal holes (tripod blind cones) with at most this
+        /// boundary length, metres; 0 keeps every hole.
+        #[arg(long, default_value_t = 8.0)]
+        max_hole_perimeter: f32,
+        /// Surface colour: baked texture pages (jpeg or png) on a UV atlas,
+        /// or vertex colours only.
+        #[arg(long, default_value = "jpeg", value_parser = ["jpeg", "png", "vertex"])]
+        texture: String,
+        /// Texel size of the baked texture, metres.
+        #[arg(long, default_value_t = 0.01)]
+        texel: f32,
+        /// JPEG quality of the texture pages (1–100).
+        #[arg(long, default_value_t = 90, value_parser = clap::value_parser!(u8).range(1..=100))]
+        jpeg_quality: u8,
+        /// Drop points nearer than this to their own scanner, metres (the
+        /// tripod, the operator, spikes at the origin).
+        #[arg(long, default_value_t = 0.3)]
+        min_range: f64,
+        /// Keep only points in this box, file coordinates (Z-up), metres:
+        /// min_x,min_y,min_z,max_x,max_y,max_z.
+        #[arg(long, value_delimiter = ',', num_args = 6)]
+        crop: Option<Vec<f64>>,
+        /// Level the scans by their floors: auto (when tilted ≥ 0.2°),
+        /// always, or never.
+        #[arg(long, default_value = "auto", value_parser = ["auto", "always", "never"])]
+        level: String,
+        /// Rebuild even when the scene folder is up to date.
+        #[arg(long)]
+        force: bool,
         /// A JSON summary on stdout.
         #[arg(long)]
         json: bool,
@@ -107,6 +139,67 @@ fn progress_bar(total: u64) -> ProgressBar {
         .expect("static template"),
     );
     pb
+}
+
+/// One progress line per build stage on a terminal: a bar where the amount
+/// of work is known, a spinner where not, and the stage's time once done.
+struct StageBars {
+    multi: indicatif::MultiProgress,
+    current: std::sync::Mutex<Option<ProgressBar>>,
+    shown: bool,
+}
+
+impl StageBars {
+    fn new() -> Self {
+        Self {
+            multi: indicatif::MultiProgress::new(),
+            current: std::sync::Mutex::new(None),
+            shown: std::io::stderr().is_terminal(),
+        }
+    }
+}
+
+impl mesh::build::Progress for StageBars {
+    fn begin(&self, stage: &str, total: u64) {
+        if !self.shown {
+            return;
+        }
+        let pb = if total > 0 {
+            let pb = ProgressBar::new(total);
+            pb.set_style(
+                ProgressStyle::with_template(
+                    "{prefix:>12} {bar:40} {percent:>3}%  {per_sec}  eta {eta}",
+                )
+                .expect("static template"),
+            );
+            pb
+        } else {
+            let pb = ProgressBar::new_spinner();
+            pb.set_style(
+                ProgressStyle::with_template("{prefix:>12} {spinner} {elapsed}")
+                    .expect("static template"),
+            );
+            pb.enable_steady_tick(std::time::Duration::from_millis(120));
+            pb
+        };
+        pb.set_prefix(stage.to_string());
+        *self.current.lock().expect("not poisoned") = Some(self.multi.add(pb));
+    }
+
+    fn advance(&self, amount: u64) {
+        if let Some(pb) = self.current.lock().expect("not poisoned").as_ref() {
+            pb.inc(amount);
+        }
+    }
+
+    fn end(&self, _stage: &str, seconds: f64) {
+        if let Some(pb) = self.current.lock().expect("not poisoned").take() {
+            pb.set_style(
+                ProgressStyle::with_template("{prefix:>12} {msg}").expect("static template"),
+            );
+            pb.finish_with_message(format!("done in {seconds:.1} s"));
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -147,9 +240,19 @@ fn run(cli: Cli) -> Result<()> {
             statistical_outliers,
             max_triangles,
             max_error,
+            min_piece_area,
+            max_hole_perimeter,
+            texture,
+            texel,
+            jpeg_quality,
+            min_range,
+            crop,
+            level,
+            force,
             json,
         } => {
             for (what, v) in [
+                ("--texel", texel as f64),
                 ("--voxel", voxel),
                 ("--tsdf-voxel", tsdf_voxel),
                 ("--truncation", truncation),
@@ -159,7 +262,36 @@ fn run(cli: Cli) -> Result<()> {
                     "{what} must be a positive length in metres, got {v}"
                 );
             }
+            anyhow::ensure!(
+                min_range.is_finite() && min_range >= 0.0,
+                "--min-range must be a length in metres ≥ 0, got {min_range}"
+            );
+            for (what, v) in [
+                ("--min-piece-area", min_piece_area),
+                ("--max-hole-perimeter", max_hole_perimeter),
+            ] {
+                anyhow::ensure!(v.is_finite() && v >= 0.0, "{what} must be ≥ 0, got {v}");
+            }
+            let crop = match crop {
+                None => None,
+                Some(c) => {
+                    let b: [f64; 6] = c.try_into().expect("clap takes six values");
+                    anyhow::ensure!(
+                        b.iter().all(|v| v.is_finite()) && (0..3).all(|k| b[k] < b[k + 3]),
+                        "--crop needs min_x,min_y,min_z,max_x,max_y,max_z with each min below its max, got {b:?}"
+                    );
+                    Some(b)
+                }
+            };
             let params = mesh::build::BuildParams {
+                min_range,
+                crop,
+                level_min_tilt_deg: match level.as_str() {
+                    "never" => None,
+                    "always" => Some(0.0),
+                    _ => Some(0.2),
+                },
+                force,
                 name,
                 voxel,
                 tsdf_voxel,
@@ -171,6 +303,19 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 objects,
                 outliers: statistical_outliers.then_some((20, 2.0)),
+                cleanup: mesh::cleanup::CleanupParams {
+                    min_piece_area,
+                    max_hole_perimeter,
+                    ..Default::default()
+                },
+                texture: match texture.as_str() {
+                    "vertex" => None,
+                    format => Some(mesh::texture::TextureParams {
+                        texel,
+                        jpeg_quality: (format == "jpeg").then_some(jpeg_quality),
+                        ..Default::default()
+                    }),
+                },
                 mesh_up: mesh_up.map(|u| {
                     if u == "z" {
                         scene::UpAxis::Z
@@ -180,9 +325,16 @@ fn run(cli: Cli) -> Result<()> {
                 }),
                 ..Default::default()
             };
-            let report = mesh::build::build(&files, &out, &params)?;
+            let report =
+                mesh::build::build_with_progress(&files, &out, &params, &StageBars::new())?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
+            } else if report.up_to_date {
+                eprintln!(
+                    "{}: up to date ({} triangles); --force rebuilds",
+                    out.display(),
+                    report.triangles
+                );
             } else {
                 eprintln!(
                     "{}: {} vertices, {} triangles from {} setups ({} points, {} carved)",
