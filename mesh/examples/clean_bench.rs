@@ -6,7 +6,7 @@
 
 use ingest::{ReadOptions, ScanFile};
 use mesh::voxel::VoxelGrid;
-use mesh::{clean, neighbours::Neighbours, normals};
+use mesh::{clean, normals};
 use std::time::Instant;
 
 fn main() {
@@ -39,13 +39,11 @@ fn main() {
     };
     let t_voxel = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let idx = Neighbours::new(&down);
-    let keep = clean::statistical_outliers(&down, &idx, 20, 2.0);
+    let keep = clean::statistical_outliers(&down, 20, 2.0, 0.01);
     let kept = clean::apply(&down, &keep);
     let t_sor = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let idx = Neighbours::new(&kept);
-    let n = normals::estimate(&kept, &idx, 0.05, 30, &|_| [0.0, 0.0, 10.0]);
+    let n = normals::estimate(&kept, 0.05, 30, &|_| [0.0, 0.0, 10.0]);
     let t_normals = t.elapsed().as_secs_f64();
     let with_normal = n.iter().filter(|v| **v != [0.0; 3]).count();
     println!(

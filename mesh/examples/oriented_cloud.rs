@@ -5,7 +5,7 @@
 //! neighbours) oriented towards each point's own scanner.
 
 use ingest::{ReadOptions, ScanFile};
-use mesh::{neighbours::Neighbours, normals, voxel::VoxelGrid};
+use mesh::{normals, voxel::VoxelGrid};
 use std::io::Write;
 
 fn main() {
@@ -28,8 +28,7 @@ fn main() {
             .map(|c| c.0.map(|v| v as f32))
             .collect();
         let o = f.setups[s].pose.translation().map(|v| v as f32);
-        let idx = Neighbours::new(&pts);
-        let n = normals::estimate(&pts, &idx, 0.05, 30, &|_| o);
+        let n = normals::estimate(&pts, 0.05, 30, &|_| o);
         for (p, n) in pts.iter().zip(n) {
             if n != [0.0; 3] {
                 let q = scene::scan_to_scene(p.map(|v| v as f64)).map(|v| v as f32);

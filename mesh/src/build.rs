@@ -417,8 +417,7 @@ pub fn build_with_progress(
             if c.points.len() <= k {
                 continue;
             }
-            let idx = crate::neighbours::Neighbours::new(&c.points);
-            let keep = crate::clean::statistical_outliers(&c.points, &idx, k, ratio);
+            let keep = crate::clean::statistical_outliers(&c.points, k, ratio, p.voxel as f32);
             outliers += keep.iter().filter(|&&x| !x).count() as u64;
             c.points = crate::clean::apply(&c.points, &keep);
             c.colors = crate::clean::apply(&c.colors, &keep);

@@ -9,32 +9,21 @@
 //!
 //! Both return a keep-mask; parallel over points, deterministic.
 
-use crate::neighbours::Neighbours;
-use rayon::prelude::*;
+//! Neighbourhoods come from [`crate::cell_index`], exact like a k-d tree.
 
-/// Per-point mean k-NN distance (Open3D's `avg_distances`).
-pub fn mean_knn_distances(points: &[[f32; 3]], index: &Neighbours, k: usize) -> Vec<f64> {
-    points
-        .par_iter()
-        .map_init(Vec::new, |buf, p| {
-            index.nearest(p, k, buf);
-            if buf.is_empty() {
-                -1.0
-            } else {
-                buf.iter().map(|&(_, d)| d as f64).sum::<f64>() / buf.len() as f64
-            }
-        })
-        .collect()
-}
+use crate::cell_index::{knn_mean_distances, CellIndex};
 
-/// Keep-mask of Open3D's `remove_statistical_outlier(nb_neighbors = k, std_ratio)`.
+/// Keep-mask of Open3D's `remove_statistical_outlier(nb_neighbors = k,
+/// std_ratio)`; `spacing` is about the cloud's point spacing (the voxel
+/// size after down-sampling), a speed hint only.
 pub fn statistical_outliers(
     points: &[[f32; 3]],
-    index: &Neighbours,
     k: usize,
     std_ratio: f64,
+    spacing: f32,
 ) -> Vec<bool> {
-    let avg = mean_knn_distances(points, index, k);
+    // On a surface the k-th neighbour lies about √k/2 spacings away.
+    let avg = knn_mean_distances(points, k, spacing * (k as f32).sqrt() * 1.2);
     let valid: Vec<f64> = avg.iter().copied().filter(|&d| d > 0.0).collect();
     if valid.len() < 2 {
         return avg.iter().map(|&d| d > 0.0).collect();
@@ -46,15 +35,12 @@ pub fn statistical_outliers(
 }
 
 /// Keep-mask of Open3D's `remove_radius_outlier(nb_points, radius)`.
-pub fn radius_outliers(
-    points: &[[f32; 3]],
-    index: &Neighbours,
-    nb_points: usize,
-    radius: f32,
-) -> Vec<bool> {
-    points
-        .par_iter()
-        .map(|p| index.count_within(p, radius) > nb_points)
+pub fn radius_outliers(points: &[[f32; 3]], nb_points: usize, radius: f32) -> Vec<bool> {
+    let r2 = radius * radius;
+    CellIndex::new(points, radius)
+        .map(|_, _, d| d.iter().filter(|x| x.0 <= r2).count() > nb_points)
+        .into_iter()
+        .map(|x| x.1)
         .collect()
 }
 
@@ -111,12 +97,13 @@ mod tests {
     #[test]
     fn statistical_matches_the_brute_force_definition() {
         let pts = cloud();
-        let idx = Neighbours::new(&pts);
         for (k, r) in [(8, 2.0), (20, 1.0), (5, 0.5)] {
-            let ours = statistical_outliers(&pts, &idx, k, r);
-            assert_eq!(ours, brute(&pts, k, r), "k {k} ratio {r}");
+            for spacing in [0.001, 0.01, 0.1] {
+                let ours = statistical_outliers(&pts, k, r, spacing);
+                assert_eq!(ours, brute(&pts, k, r), "k {k} ratio {r} spacing {spacing}");
+            }
         }
-        let keep = statistical_outliers(&pts, &idx, 8, 2.0);
+        let keep = statistical_outliers(&pts, 8, 2.0, 0.01);
         assert!(!keep[400] && !keep[401], "the far points are outliers");
         assert!(keep[..400].iter().filter(|&&k| k).count() > 380);
     }
@@ -130,14 +117,13 @@ mod tests {
             [0.02, 0.0, 0.0],
             [1.0, 0.0, 0.0],
         ];
-        let idx = Neighbours::new(&pts);
         // Within 1.5 cm: ends see 2 (self + 1), the middle 3, the loner 1.
         assert_eq!(
-            radius_outliers(&pts, &idx, 1, 0.015),
+            radius_outliers(&pts, 1, 0.015),
             vec![true, true, true, false]
         );
         assert_eq!(
-            radius_outliers(&pts, &idx, 2, 0.015),
+            radius_outliers(&pts, 2, 0.015),
             vec![false, true, false, false]
         );
         assert_eq!(

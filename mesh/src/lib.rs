@@ -5,6 +5,7 @@
 
 pub mod build;
 pub mod carve;
+pub mod cell_index;
 pub mod clean;
 pub mod cleanup;
 pub mod cloud;

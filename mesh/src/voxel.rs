@@ -8,14 +8,17 @@
 
 use crate::grid_hash::GridMap;
 
+/// 40 bytes: positions are summed relative to the voxel's centre in f32
+/// (exact enough: offsets are within ±size/2), which halves the memory
+/// traffic of the hash map against f64 world sums.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Cell {
-    pub sum: [f64; 3],
-    pub intensity: f64,
-    pub color: [u64; 3],
-    pub count: u64,
+    pub sum: [f32; 3],
+    pub intensity: f32,
+    pub color: [u32; 3],
+    pub count: u32,
     /// (setup, points it put here): the majority setup after merging.
-    pub setup: (u32, u64),
+    pub setup: (u32, u32),
 }
 
 /// Voxels of one setup (or of a merge).
@@ -49,14 +52,22 @@ impl VoxelGrid {
         [0, 1, 2].map(|k| ((p[k] - self.origin[k]) / self.size).floor() as i64)
     }
 
+    /// The centre of voxel `k`.
+    #[inline]
+    pub fn centre(&self, k: [i64; 3]) -> [f64; 3] {
+        [0, 1, 2].map(|i| self.origin[i] + (k[i] as f64 + 0.5) * self.size)
+    }
+
     #[inline]
     pub fn add(&mut self, p: [f64; 3], intensity: f32, color: [u8; 3], setup: u32) {
-        let c = self.cells.entry(self.key(p)).or_default();
+        let key = self.key(p);
+        let centre = self.centre(key);
+        let c = self.cells.entry(key).or_default();
         for k in 0..3 {
-            c.sum[k] += p[k];
-            c.color[k] += color[k] as u64;
+            c.sum[k] += (p[k] - centre[k]) as f32;
+            c.color[k] += color[k] as u32;
         }
-        c.intensity += intensity as f64;
+        c.intensity += intensity;
         c.count += 1;
         c.setup = (setup, c.setup.1 + 1);
     }
@@ -85,11 +96,12 @@ impl VoxelGrid {
         let mut keys: Vec<_> = self.cells.iter().collect();
         keys.sort_unstable_by_key(|(k, _)| **k);
         keys.into_iter()
-            .map(|(_, c)| {
+            .map(|(k, c)| {
                 let n = c.count as f64;
+                let centre = self.centre(*k);
                 (
-                    c.sum.map(|s| s / n),
-                    (c.intensity / n) as f32,
+                    [0, 1, 2].map(|i| centre[i] + c.sum[i] as f64 / n),
+                    (c.intensity as f64 / n) as f32,
                     c.color.map(|s| (s as f64 / n).round() as u8),
                     c.setup.0,
                 )
@@ -115,14 +127,15 @@ mod tests {
         a.merge(b);
         let c = a.centroids();
         assert_eq!(c.len(), 2);
-        // Voxel (0,0,0): five points, mean of the hand-listed coordinates.
+        // Voxel (0,0,0): five points, mean of the hand-listed coordinates
+        // (to f32 precision of the offsets from the voxel centre).
         let (p, i, col, setup) = c[0];
-        assert!((p[0] - (0.1 + 0.3 + 1.5) / 5.0).abs() < 1e-12);
-        assert!((p[2] - (0.1 + 0.9 + 1.5) / 5.0).abs() < 1e-12);
+        assert!((p[0] - (0.1 + 0.3 + 1.5) / 5.0).abs() < 1e-7);
+        assert!((p[2] - (0.1 + 0.9 + 1.5) / 5.0).abs() < 1e-7);
         assert!((i - 0.12).abs() < 1e-6);
         assert_eq!(col, [8, 12, 16]);
         assert_eq!(setup, 1, "setup 1 put 3 of 5 points here");
-        assert_eq!(c[1].0, [1.5, 0.5, 0.5]);
+        assert!((0..3).all(|k| (c[1].0[k] - [1.5, 0.5, 0.5][k]).abs() < 1e-7));
         assert_eq!(c[1].3, 0);
     }
 

@@ -1,0 +1,509 @@
+//! Geodesic distance fields on a 2-D navigability grid by the fast marching
+//! method, and shortest paths down them.
+//!
+//! The update is the standard upwind one (Sethian): per axis the smaller
+//! frozen neighbour, second order where the next cell along that side is
+//! frozen and no larger (one-sided difference (3u − 4v₁ + v₂)/2h, as
+//! scikit-fmm's default `order=2`), first order otherwise; the quadratic's
+//! larger root; if it has none, the best one-axis update. First order
+//! overestimates diagonal distances by up to ~8 % near sources and less
+//! far away; second order agrees with scikit-fmm within 1 % (checked by
+//! `landmarks/tests/skfmm_check.py`).
+//!
+//! Cells are row-major (`y * width + x`), `cell` metres wide; cell (x, y)
+//! has its centre at ((x + ½)·cell, (y + ½)·cell). Blocked and unreachable
+//! cells are `f64::INFINITY`. Ties in the heap resolve by cell index, so
+//! fields are identical run to run.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Order {
+    First,
+    Second,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    pub width: usize,
+    pub height: usize,
+    /// Cell size, metres.
+    pub cell: f64,
+}
+
+impl Grid {
+    pub fn len(&self) -> usize {
+        self.width * self.height
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn centre(&self, i: usize) -> [f64; 2] {
+        [
+            ((i % self.width) as f64 + 0.5) * self.cell,
+            ((i / self.width) as f64 + 0.5) * self.cell,
+        ]
+    }
+
+    /// The cell holding metric point `p`, if inside the grid.
+    pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
+        let x = (p[0] / self.cell).floor();
+        let y = (p[1] / self.cell).floor();
+        (x >= 0.0 && y >= 0.0 && (x as usize) < self.width && (y as usize) < self.height)
+            .then(|| y as usize * self.width + x as usize)
+    }
+
+    /// The neighbour `step` cells along `axis` (0: x, 1: y), if inside.
+    #[inline]
+    fn step(&self, i: usize, axis: usize, step: isize) -> Option<usize> {
+        let (x, y) = ((i % self.width) as isize, (i / self.width) as isize);
+        let (nx, ny) = if axis == 0 {
+            (x + step, y)
+        } else {
+            (x, y + step)
+        };
+        (nx >= 0 && ny >= 0 && (nx as usize) < self.width && (ny as usize) < self.height)
+            .then(|| ny as usize * self.width + nx as usize)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum State {
+    Far,
+    Trial,
+    Frozen,
+    Blocked,
+}
+
+struct Marcher {
+    grid: Grid,
+    order: Order,
+    dist: Vec<f64>,
+    state: Vec<State>,
+    /// Entries are (f32 bits of the distance) << 32 | cell: 8 bytes, one
+    /// integer comparison. f32 only orders the heap (near-ties within 1e-7
+    /// relative may pop in either order, harmless to the march); distances
+    /// stay f64.
+    heap: BinaryHeap<Reverse<u64>>,
+}
+
+/// Non-negative distance and cell → an order-preserving heap entry.
+fn entry(d: f64, i: usize) -> u64 {
+    ((d as f32).to_bits() as u64) << 32 | i as u64
+}
+
+impl Marcher {
+    fn new(grid: Grid, free: &[bool], order: Order) -> Self {
+        assert_eq!(free.len(), grid.len(), "the mask covers the grid");
+        assert!(grid.len() <= u32::MAX as usize, "at most 2^32 cells");
+        Self {
+            grid,
+            order,
+            dist: vec![f64::INFINITY; grid.len()],
+            state: free
+                .iter()
+                .map(|&f| if f { State::Far } else { State::Blocked })
+                .collect(),
+            heap: BinaryHeap::new(),
+        }
+    }
+
+    fn freeze(&mut self, i: usize, d: f64) {
+        self.dist[i] = d;
+        self.state[i] = State::Frozen;
+    }
+
+    /// The neighbours of `i` along each axis, each side, one and two
+    /// cells away (`usize::MAX` outside the grid). Computed from (x, y)
+    /// once rather than per step: division is the costliest thing here.
+    #[inline]
+    fn around(&self, i: usize) -> [[[usize; 2]; 2]; 2] {
+        let (w, h) = (self.grid.width, self.grid.height);
+        let (x, y) = (i % w, i / w);
+        let none = usize::MAX;
+        [
+            [
+                [
+                    if x >= 1 { i - 1 } else { none },
+                    if x >= 2 { i - 2 } else { none },
+                ],
+                [
+                    if x + 1 < w { i + 1 } else { none },
+                    if x + 2 < w { i + 2 } else { none },
+                ],
+            ],
+            [
+                [
+                    if y >= 1 { i - w } else { none },
+                    if y >= 2 { i - 2 * w } else { none },
+                ],
+                [
+                    if y + 1 < h { i + w } else { none },
+                    if y + 2 < h { i + 2 * w } else { none },
+                ],
+            ],
+        ]
+    }
+
+    /// The upwind update of cell `i` from its frozen neighbours.
+    fn update(&self, i: usize) -> f64 {
+        let h2 = 1.0 / (self.grid.cell * self.grid.cell);
+        let (mut a, mut b, mut c) = (0.0, 0.0, -1.0);
+        let mut best_1d = f64::INFINITY;
+        for sides in self.around(i) {
+            let mut v1 = f64::INFINITY;
+            let mut v2 = f64::INFINITY;
+            for [n, n2] in sides {
+                if n == usize::MAX
+                    || self.state[n] != State::Frozen
+                    || self.dist[n].abs() >= v1.abs()
+                {
+                    continue;
+                }
+                v1 = self.dist[n];
+                v2 = f64::INFINITY;
+                if self.order == Order::Second
+                    && n2 != usize::MAX
+                    && self.state[n2] == State::Frozen
+                    && self.dist[n2] <= v1
+                {
+                    v2 = self.dist[n2];
+                }
+            }
+            if v1.is_infinite() {
+                continue;
+            }
+            best_1d = best_1d.min(v1 + self.grid.cell);
+            if v2.is_finite() {
+                // (3u − 4v₁ + v₂)/(2h) = (3/2)(u − t)/h with t = (4v₁ − v₂)/3.
+                let t = (4.0 * v1 - v2) / 3.0;
+                let w = 2.25 * h2;
+                a += w;
+                b -= 2.0 * w * t;
+                c += w * t * t;
+            } else {
+                a += h2;
+                b -= 2.0 * h2 * v1;
+                c += h2 * v1 * v1;
+            }
+        }
+        let det = b * b - 4.0 * a * c;
+        if a > 0.0 && det >= 0.0 {
+            let u = (-b + det.sqrt()) / (2.0 * a);
+            // The root must not undercut the neighbours it came from.
+            if u.is_finite() {
+                return u.min(best_1d);
+            }
+        }
+        best_1d
+    }
+
+    fn push_neighbours(&mut self, i: usize) {
+        for sides in self.around(i) {
+            for [n, _] in sides {
+                if n == usize::MAX || matches!(self.state[n], State::Frozen | State::Blocked) {
+                    continue;
+                }
+                let u = self.update(n);
+                if u < self.dist[n] {
+                    self.dist[n] = u;
+                    self.state[n] = State::Trial;
+                    self.heap.push(Reverse(entry(u, n)));
+                }
+            }
+        }
+    }
+
+    fn march(mut self, seeds: &[usize]) -> Vec<f64> {
+        for &i in seeds {
+            self.push_neighbours(i);
+        }
+        while let Some(Reverse(e)) = self.heap.pop() {
+            let i = (e & 0xffff_ffff) as usize;
+            if self.state[i] != State::Trial || entry(self.dist[i], i) != e {
+                continue; // frozen already, or a stale entry
+            }
+            self.state[i] = State::Frozen;
+            self.push_neighbours(i);
+        }
+        self.dist
+    }
+}
+
+/// Geodesic distance (metres) from metric points: the free cells within two
+/// cells of each point's cell start at their exact Euclidean distance to it
+/// (the point source is where the march is least accurate), and the march
+/// goes on from there.
+pub fn distance_from_points(
+    grid: Grid,
+    free: &[bool],
+    points: &[[f64; 2]],
+    order: Order,
+) -> Vec<f64> {
+    let mut m = Marcher::new(grid, free, order);
+    let mut seeds = Vec::new();
+    for p in points {
+        let Some(c) = grid.cell_of(*p) else { continue };
+        let (cx, cy) = ((c % grid.width) as isize, (c / grid.width) as isize);
+        for dy in -2..=2 {
+            for dx in -2..=2 {
+                let (x, y) = (cx + dx, cy + dy);
+                if x < 0 || y < 0 || x as usize >= grid.width || y as usize >= grid.height {
+                    continue;
+                }
+                let n = y as usize * grid.width + x as usize;
+                if !free[n] {
+                    continue;
+                }
+                let q = grid.centre(n);
+                let d = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+                if d < m.dist[n] {
+                    m.freeze(n, d);
+                    seeds.push(n);
+                }
+            }
+        }
+    }
+    seeds.sort_unstable();
+    seeds.dedup();
+    m.march(&seeds)
+}
+
+/// scikit-fmm's `distance(phi, dx, order)` on the positive side of the zero
+/// contour of `phi` (the same initialisation: cells on either side of a sign
+/// change start at the interpolated distance to it, signed; zeros at 0).
+/// Cells with `phi < 0` come back as their initial (negative) value or
+/// `-inf`: only the positive side is marched.
+pub fn distance_from_level_set(grid: Grid, free: &[bool], phi: &[f64], order: Order) -> Vec<f64> {
+    assert_eq!(phi.len(), grid.len(), "phi covers the grid");
+    let mut m = Marcher::new(grid, free, order);
+    let mut seeds = Vec::new();
+    for i in 0..grid.len() {
+        if free[i] && phi[i] == 0.0 {
+            m.freeze(i, 0.0);
+            seeds.push(i);
+        }
+    }
+    for i in 0..grid.len() {
+        if !free[i] || m.state[i] == State::Frozen {
+            continue;
+        }
+        let mut inv2 = 0.0;
+        let mut borders = false;
+        for axis in 0..2 {
+            let mut d_axis = f64::INFINITY;
+            for dir in [-1isize, 1] {
+                if let Some(n) = grid.step(i, axis, dir) {
+                    if free[n] && phi[i] * phi[n] < 0.0 {
+                        borders = true;
+                        d_axis = d_axis.min(grid.cell * phi[i] / (phi[i] - phi[n]));
+                    }
+                }
+            }
+            if d_axis.is_finite() && d_axis > 0.0 {
+                inv2 += 1.0 / (d_axis * d_axis);
+            }
+        }
+        if borders {
+            let d = (1.0 / inv2).sqrt();
+            m.freeze(i, if phi[i] < 0.0 { -d } else { d });
+            seeds.push(i);
+        }
+    }
+    // The negative side is not marched.
+    for i in 0..grid.len() {
+        if phi[i] < 0.0 && m.state[i] != State::Frozen {
+            m.state[i] = State::Blocked;
+            m.dist[i] = f64::NEG_INFINITY;
+        }
+    }
+    let seeds: Vec<usize> = seeds.into_iter().filter(|&i| phi[i] >= 0.0).collect();
+    m.march(&seeds)
+}
+
+/// The path from metric point `from` down the distance field to its source:
+/// steps of half a cell against the field's gradient (central differences,
+/// one-sided next to blocked cells), or to the lowest 8-neighbour where the
+/// gradient says nothing; ends within a cell of distance 0, or at a local
+/// minimum. `None` if `from` is blocked or unreachable.
+pub fn shortest_path(grid: Grid, dist: &[f64], from: [f64; 2]) -> Option<Vec<[f64; 2]>> {
+    let start = grid.cell_of(from)?;
+    if !dist[start].is_finite() {
+        return None;
+    }
+    let mut path = vec![from];
+    let mut p = from;
+    let limit = 8 * (dist[start] / grid.cell) as usize + 64;
+    for _ in 0..limit {
+        let i = grid.cell_of(p)?;
+        if dist[i] <= grid.cell {
+            break;
+        }
+        let mut g = [0.0; 2];
+        for (axis, gk) in g.iter_mut().enumerate() {
+            let lo = grid
+                .step(i, axis, -1)
+                .map(|n| dist[n])
+                .filter(|v| v.is_finite());
+            let hi = grid
+                .step(i, axis, 1)
+                .map(|n| dist[n])
+                .filter(|v| v.is_finite());
+            *gk = match (lo, hi) {
+                (Some(a), Some(b)) => (b - a) / (2.0 * grid.cell),
+                (Some(a), None) => (dist[i] - a) / grid.cell,
+                (None, Some(b)) => (b - dist[i]) / grid.cell,
+                (None, None) => 0.0,
+            };
+        }
+        let norm = (g[0] * g[0] + g[1] * g[1]).sqrt();
+        let next = if norm > 1e-9 {
+            let q = [
+                p[0] - 0.5 * grid.cell * g[0] / norm,
+                p[1] - 0.5 * grid.cell * g[1] / norm,
+            ];
+            grid.cell_of(q)
+                .filter(|&n| dist[n].is_finite() && dist[n] <= dist[i] + 1e-9)
+                .map(|_| q)
+        } else {
+            None
+        };
+        p = match next {
+            Some(q) => q,
+            None => match lowest_neighbour(grid, dist, i) {
+                Some(n) => grid.centre(n),
+                None => break,
+            },
+        };
+        path.push(p);
+    }
+    Some(path)
+}
+
+/// The 8-neighbour of `i` with the smallest distance below `i`'s, not
+/// cutting a blocked corner.
+fn lowest_neighbour(grid: Grid, dist: &[f64], i: usize) -> Option<usize> {
+    let (x, y) = ((i % grid.width) as isize, (i / grid.width) as isize);
+    let mut best = (dist[i], None);
+    for dy in -1..=1isize {
+        for dx in -1..=1isize {
+            let (nx, ny) = (x + dx, y + dy);
+            if (dx, dy) == (0, 0)
+                || nx < 0
+                || ny < 0
+                || nx as usize >= grid.width
+                || ny as usize >= grid.height
+            {
+                continue;
+            }
+            let n = ny as usize * grid.width + nx as usize;
+            if dx != 0 && dy != 0 {
+                let a = y as usize * grid.width + nx as usize;
+                let b = ny as usize * grid.width + x as usize;
+                if !dist[a].is_finite() || !dist[b].is_finite() {
+                    continue;
+                }
+            }
+            if dist[n] < best.0 {
+                best = (dist[n], Some(n));
+            }
+        }
+    }
+    best.1
+}
+
+/// Length of a polyline, metres.
+pub fn path_length(path: &[[f64; 2]]) -> f64 {
+    path.windows(2)
+        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_open_grid_gives_euclidean_distances() {
+        // 201 × 201 cells of 5 cm, source at the centre cell's centre.
+        let grid = Grid {
+            width: 201,
+            height: 201,
+            cell: 0.05,
+        };
+        let free = vec![true; grid.len()];
+        let src = grid.centre(100 * 201 + 100);
+        for (order, tol) in [(Order::Second, 0.01), (Order::First, 0.09)] {
+            let d = distance_from_points(grid, &free, &[src], order);
+            let mut worst = 0f64;
+            for (i, &v) in d.iter().enumerate() {
+                let c = grid.centre(i);
+                let e = ((c[0] - src[0]).powi(2) + (c[1] - src[1]).powi(2)).sqrt();
+                if e > 1.0 {
+                    worst = worst.max((v - e).abs() / e);
+                }
+            }
+            assert!(worst < tol, "{order:?}: worst relative error {worst}");
+        }
+    }
+
+    #[test]
+    fn a_wall_with_a_door_makes_the_detour_by_hand() {
+        // 10 m × 6 m at 5 cm; a wall at x = 5 m from y = 0 to 5 m (door
+        // above). From (2, 1) to (8, 1): around the wall's end at (5, 5):
+        // |(2,1)→(5,5)| + |(5,5)→(8,1)| = 5 + 5 = 10 m.
+        let grid = Grid {
+            width: 200,
+            height: 120,
+            cell: 0.05,
+        };
+        let mut free = vec![true; grid.len()];
+        for y in 0..100 {
+            for x in 99..101 {
+                free[y * 200 + x] = false;
+            }
+        }
+        let d = distance_from_points(grid, &free, &[[2.0, 1.0]], Order::Second);
+        let target = grid.cell_of([8.0, 1.0]).unwrap();
+        let got = d[target];
+        // The wall is two cells thick and the path hugs its corner: ~10.0 m.
+        assert!((got - 10.0).abs() < 0.15, "{got}");
+        assert!(d[99 * 200 + 99].is_infinite(), "a wall cell is blocked");
+        let path = shortest_path(grid, &d, [8.0, 1.0]).unwrap();
+        let len = path_length(&path);
+        assert!((len - got).abs() / got < 0.05, "path {len} vs field {got}");
+        let end = *path.last().unwrap();
+        assert!(
+            (end[0] - 2.0).abs() < 0.1 && (end[1] - 1.0).abs() < 0.1,
+            "{end:?}"
+        );
+        for p in &path {
+            assert!(free[grid.cell_of(*p).unwrap()], "the path crosses the wall");
+        }
+    }
+
+    #[test]
+    fn an_enclosed_room_is_unreachable_and_fields_repeat_exactly() {
+        let grid = Grid {
+            width: 50,
+            height: 50,
+            cell: 0.1,
+        };
+        let mut free = vec![true; grid.len()];
+        for k in 10..20 {
+            for (x, y) in [(k, 10), (k, 19), (10, k), (19, k)] {
+                free[y * 50 + x] = false;
+            }
+        }
+        let d = distance_from_points(grid, &free, &[[0.5, 0.5]], Order::Second);
+        assert!(d[15 * 50 + 15].is_infinite());
+        assert!(d[30 * 50 + 30].is_finite());
+        assert_eq!(
+            d,
+            distance_from_points(grid, &free, &[[0.5, 0.5]], Order::Second)
+        );
+    }
+}
