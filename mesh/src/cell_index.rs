@@ -16,10 +16,6 @@ use crate::grid_hash::GridMap;
 use rayon::prelude::*;
 
 pub struct CellIndex {
-    cell: f32,
-    /// Cell coordinates are taken relative to this corner, so they fit the
-    /// 21 bits per axis of a packed key.
-    base: [f32; 3],
     /// Point ids sorted by cell.
     ids: Vec<u32>,
     /// Positions in `ids` order.
@@ -52,6 +48,8 @@ impl CellIndex {
     /// Panics if the cloud spans more than 2^21 cells along an axis (20 km
     /// at 1 cm), which no building does.
     pub fn new(points: &[[f32; 3]], cell: f32) -> Self {
+        // Cell coordinates are taken relative to the cloud's lower corner,
+        // so they fit the 21 bits per axis of a packed key.
         let base = points
             .iter()
             .fold([f32::INFINITY; 3], |b, p| [0, 1, 2].map(|i| b[i].min(p[i])));
@@ -81,8 +79,6 @@ impl CellIndex {
             lookup.insert(c.0, i as u32);
         }
         Self {
-            cell,
-            base,
             ids,
             sorted,
             cells,
@@ -160,14 +156,6 @@ impl CellIndex {
         let mut all: Vec<(u32, T)> = per_cell.into_iter().flatten().collect();
         all.sort_unstable_by_key(|x| x.0);
         all
-    }
-
-    pub fn cell(&self) -> f32 {
-        self.cell
-    }
-
-    pub fn base(&self) -> [f32; 3] {
-        self.base
     }
 }
 

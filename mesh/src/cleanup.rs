@@ -15,14 +15,14 @@ pub struct CleanupParams {
     /// one TSDF cell face (2 cm × 2 cm), is below what the grid resolves: on
     /// the sample house 0.01 m² also dropped ~1,100 real fragments (recall
     /// at 2 cm 0.961 → 0.954); 4 cm² costs 0.002.
-    pub min_piece_area: f32,
+    pub min_piece_area: f64,
     /// Holes with a longer boundary (m) stay open; 0 disables hole filling.
-    pub max_hole_perimeter: f32,
+    pub max_hole_perimeter: f64,
     /// A hole is closed only if its boundary lies within this distance (m)
     /// of its best-fit plane …
-    pub hole_flatness: f32,
+    pub hole_flatness: f64,
     /// … and that plane is within this angle (degrees) of horizontal.
-    pub hole_max_tilt_deg: f32,
+    pub hole_max_tilt_deg: f64,
 }
 
 impl Default for CleanupParams {
@@ -220,7 +220,7 @@ pub(crate) fn find(parent: &mut [u32], mut x: u32) -> u32 {
 
 /// Pieces (faces connected through shared edges) with less area than
 /// `min_area` are dropped.
-fn drop_small_pieces(m: &mut ColoredMesh, min_area: f32, r: &mut CleanupReport) {
+fn drop_small_pieces(m: &mut ColoredMesh, min_area: f64, r: &mut CleanupReport) {
     let n = m.triangles.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
     for group in edge_faces(&m.triangles).chunk_by(|a, b| a.0 == b.0) {
@@ -240,7 +240,7 @@ fn drop_small_pieces(m: &mut ColoredMesh, min_area: f32, r: &mut CleanupReport) 
     }
     let drop: Vec<bool> = roots
         .iter()
-        .map(|&root| piece_area[root as usize] < min_area as f64)
+        .map(|&root| piece_area[root as usize] < min_area)
         .collect();
     r.small_piece_faces = drop.iter().filter(|&&d| d).count();
     r.small_pieces = (0..n).filter(|&f| roots[f] == f as u32 && drop[f]).count();
@@ -317,7 +317,7 @@ fn boundary_loops(m: &ColoredMesh) -> Vec<Loop> {
 }
 
 fn fill_holes(m: &mut ColoredMesh, p: &CleanupParams, r: &mut CleanupReport) {
-    let cos_tilt = p.hole_max_tilt_deg.to_radians().cos();
+    let cos_tilt = p.hole_max_tilt_deg.to_radians().cos() as f32;
     for Loop { vertices: lp, side } in boundary_loops(m) {
         if lp.len() < 3 {
             continue;
@@ -326,7 +326,7 @@ fn fill_holes(m: &mut ColoredMesh, p: &CleanupParams, r: &mut CleanupReport) {
         let perimeter: f32 = (0..pts.len())
             .map(|k| norm(sub(pts[(k + 1) % pts.len()], pts[k])))
             .sum();
-        if perimeter > p.max_hole_perimeter {
+        if perimeter as f64 > p.max_hole_perimeter {
             continue;
         }
         // The patch runs the loop backwards; its Newell normal is the side
@@ -355,7 +355,7 @@ fn fill_holes(m: &mut ColoredMesh, p: &CleanupParams, r: &mut CleanupReport) {
             .map(|x| x / rev.len() as f32);
         if rev
             .iter()
-            .any(|q| dot(sub(*q, centre), nrm).abs() > p.hole_flatness)
+            .any(|q| dot(sub(*q, centre), nrm).abs() as f64 > p.hole_flatness)
         {
             continue;
         }

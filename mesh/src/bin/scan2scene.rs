@@ -75,11 +75,11 @@ enum Command {
         max_error: f32,
         /// Connected pieces with less area (m²) are dropped as debris.
         #[arg(long, default_value_t = 0.0004)]
-        min_piece_area: f32,
+        min_piece_area: f64,
         /// Close horizontal holes (tripod blind cones) with at most this
         /// boundary length, metres; 0 keeps every hole.
         #[arg(long, default_value_t = 8.0)]
-        max_hole_perimeter: f32,
+        max_hole_perimeter: f64,
         /// Surface colour: baked texture pages (jpeg or png) on a UV atlas,
         /// or vertex colours only.
         #[arg(long, default_value = "jpeg", value_parser = ["jpeg", "png", "vertex"])]
