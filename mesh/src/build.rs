@@ -1,13 +1,11 @@
-//! `scan2scene build`, first version: scans → per-setup voxel clouds →
-//! free-space carving of moving things → (optional statistical outliers) →
-//! TSDF fusion along each setup's
-//! rays → marching tetrahedra → quadric simplification → a vertex-coloured,
-//! Y-up glb scene folder.
+//! `scan2scene build`: scans → per-setup voxel clouds (min range, crop) →
+//! levelling → free-space carving of moving things → (optional statistical
+//! outliers) → TSDF fusion along each setup's rays → marching tetrahedra →
+//! quadric simplification → mesh clean-up and hole filling → UV atlas and
+//! baked texture pages → a Y-up glb scene folder. A single mesh export takes
+//! the mesh path instead (`build_from_mesh`).
 //!
 //! With `objects`, faces are labelled and HM3D semantic files written.
-//!
-//! Not yet (issue 4): hole filling, the rest of mesh clean-up, UV atlas
-//! textures, mesh inputs.
 
 use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
@@ -270,8 +268,10 @@ pub fn build_with_progress(
         }
         None => None,
     };
+    // Every input is hashed once, here: for the up-to-date check and scene.json.
+    let key = build_key(inputs, p)?;
     if !p.force {
-        if let Some(mut r) = up_to_date(out, &build_key(inputs, p)?.key) {
+        if let Some(mut r) = up_to_date(out, &key.key) {
             tracing::info!("{}: up to date", out.display());
             r.up_to_date = true;
             return Ok(r);
@@ -285,7 +285,7 @@ pub fn build_with_progress(
             _ => false,
         };
         if is_mesh {
-            return build_from_mesh(single, out, p, objects.as_deref());
+            return build_from_mesh(single, out, p, objects.as_deref(), &key);
         }
     }
     let opts = ReadOptions::default();
@@ -533,9 +533,9 @@ pub fn build_with_progress(
         &SceneFolder {
             mesh: &mesh,
             preview: &coloured,
-            inputs,
             objects: objects.as_deref(),
             report: &report,
+            key: &key,
         },
     )?;
     stages.finish();
@@ -548,10 +548,10 @@ struct SceneFolder<'a> {
     mesh: &'a Mesh,
     /// A vertex-coloured version of `mesh` for preview.png.
     preview: &'a Mesh,
-    inputs: &'a [PathBuf],
     objects: Option<&'a [crate::semantics::ObjectBox]>,
     /// Counts go into scene.json, timings into timings.json.
     report: &'a BuildReport,
+    key: &'a BuildKey,
 }
 
 /// The scene folder: `<name>.glb`, preview.png, semantic files (with
@@ -565,9 +565,9 @@ fn write_scene_folder(
     let SceneFolder {
         mesh,
         preview,
-        inputs,
         objects,
         report,
+        ..
     } = *folder;
     let offset = report.offset_file;
     // Everything is written into a temporary folder beside `out`, then renamed.
@@ -617,7 +617,6 @@ fn write_scene_folder(
             "labelled_triangles": n,
         });
     }
-    let key = build_key(inputs, p)?;
     // Hashes of what was written, so a rerun can tell the folder is intact.
     let mut outputs = serde_json::Map::new();
     let mut names: Vec<String> = std::fs::read_dir(tmp.path())
@@ -635,8 +634,8 @@ fn write_scene_folder(
     let scene_json = json!({
         "tool": format!("scan2scene {}", env!("CARGO_PKG_VERSION")),
         "name": p.name,
-        "build_key": key.key,
-        "inputs": key.inputs,
+        "build_key": folder.key.key,
+        "inputs": folder.key.inputs,
         "parameters": p,
         "glb": format!("{}.glb", p.name),
         "frame": {"up": [0, 1, 0], "front": [0, 0, -1], "units": "metres"},
@@ -677,6 +676,7 @@ fn build_from_mesh(
     out: &Path,
     p: &BuildParams,
     objects: Option<&[crate::semantics::ObjectBox]>,
+    key: &BuildKey,
 ) -> Result<BuildReport, BuildError> {
     let t0 = Instant::now();
     let (m, warnings) = ingest::read_mesh(input)?;
@@ -771,9 +771,9 @@ fn build_from_mesh(
         &SceneFolder {
             mesh: &mesh,
             preview: &mesh,
-            inputs: &[input.to_path_buf()],
             objects,
             report: &report,
+            key,
         },
     )?;
     Ok(report)
