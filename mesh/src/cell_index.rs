@@ -97,15 +97,16 @@ impl CellIndex {
 
     /// `f(id, point, candidates)` for every point, where `candidates` holds
     /// (squared distance, id) of every point in its 27-cell block (itself
-    /// included), unordered. Results in id order of the indexed points.
+    /// included), unordered. One result per point, in id order.
     pub fn map<T: Send>(
         &self,
         f: impl Fn(u32, &[f32; 3], &mut Vec<(f32, u32)>) -> T + Sync,
-    ) -> Vec<(u32, T)> {
-        self.map_some(None, f)
+    ) -> Vec<T> {
+        self.map_some(None, f).into_iter().map(|(_, r)| r).collect()
     }
 
-    /// [`map`](Self::map) over the points with `wanted[id]` only.
+    /// [`map`](Self::map) over the points with `wanted[id]` only, as
+    /// (id, result) in id order.
     pub fn map_some<T: Send>(
         &self,
         wanted: Option<&[bool]>,
@@ -278,15 +279,15 @@ mod tests {
             d.iter().map(|x| x.1).collect::<Vec<u32>>()
         });
         let mut buf = Vec::new();
-        for (id, ids) in got {
-            tree.nearest_within(&pts[id as usize], 30, 0.05, &mut buf);
+        for (id, ids) in got.into_iter().enumerate() {
+            tree.nearest_within(&pts[id], 30, 0.05, &mut buf);
             let want: Vec<u32> = buf.iter().map(|x| x.0).collect();
             // Ties at the 30th may pick different equals: compare distances.
             let dist = |v: &[u32]| {
                 let mut d: Vec<f32> = v
                     .iter()
                     .map(|&j| {
-                        let (p, q) = (pts[id as usize], pts[j as usize]);
+                        let (p, q) = (pts[id], pts[j as usize]);
                         (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>()
                     })
                     .collect();

@@ -14,43 +14,39 @@ pub fn estimate(
     viewpoint: &(dyn Fn(usize) -> [f32; 3] + Sync),
 ) -> Vec<[f32; 3]> {
     let r2 = radius * radius;
-    CellIndex::new(points, radius)
-        .map(|i, p, d| {
-            d.retain(|x| x.0 <= r2);
-            nearest_n(d, max_nn);
-            if d.len() < 3 {
-                return [0.0; 3];
-            }
-            // Covariance about the neighbourhood mean, in f64 for stability.
-            let mut mean = Vector3::zeros();
-            for &(_, j) in d.iter() {
-                let q = points[j as usize];
-                mean += Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64);
-            }
-            mean /= d.len() as f64;
-            let mut c = Matrix3::zeros();
-            for &(_, j) in d.iter() {
-                let q = points[j as usize];
-                let v = Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64) - mean;
-                c += v * v.transpose();
-            }
-            let eig = SymmetricEigen::new(c);
-            let k = eig.eigenvalues.imin();
-            let mut n = eig.eigenvectors.column(k).into_owned();
-            let v = viewpoint(i as usize);
-            let to_view = Vector3::new(
-                (v[0] - p[0]) as f64,
-                (v[1] - p[1]) as f64,
-                (v[2] - p[2]) as f64,
-            );
-            if n.dot(&to_view) < 0.0 {
-                n = -n;
-            }
-            [n.x as f32, n.y as f32, n.z as f32]
-        })
-        .into_iter()
-        .map(|x| x.1)
-        .collect()
+    CellIndex::new(points, radius).map(|i, p, d| {
+        d.retain(|x| x.0 <= r2);
+        nearest_n(d, max_nn);
+        if d.len() < 3 {
+            return [0.0; 3];
+        }
+        // Covariance about the neighbourhood mean, in f64 for stability.
+        let mut mean = Vector3::zeros();
+        for &(_, j) in d.iter() {
+            let q = points[j as usize];
+            mean += Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64);
+        }
+        mean /= d.len() as f64;
+        let mut c = Matrix3::zeros();
+        for &(_, j) in d.iter() {
+            let q = points[j as usize];
+            let v = Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64) - mean;
+            c += v * v.transpose();
+        }
+        let eig = SymmetricEigen::new(c);
+        let k = eig.eigenvalues.imin();
+        let mut n = eig.eigenvectors.column(k).into_owned();
+        let v = viewpoint(i as usize);
+        let to_view = Vector3::new(
+            (v[0] - p[0]) as f64,
+            (v[1] - p[1]) as f64,
+            (v[2] - p[2]) as f64,
+        );
+        if n.dot(&to_view) < 0.0 {
+            n = -n;
+        }
+        [n.x as f32, n.y as f32, n.z as f32]
+    })
 }
 
 #[cfg(test)]
