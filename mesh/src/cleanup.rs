@@ -8,6 +8,7 @@
 
 use crate::grid_hash::GridMap;
 use crate::tsdf::ColoredMesh;
+use crate::vec3::{cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct CleanupParams {
@@ -60,26 +61,6 @@ pub fn clean_mesh(m: &mut ColoredMesh, p: &CleanupParams) -> CleanupReport {
     }
     compact(m);
     r
-}
-
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: [f32; 3]) -> f32 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 fn area(m: &ColoredMesh, t: &[u32; 3]) -> f32 {

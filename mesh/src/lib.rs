@@ -1,7 +1,7 @@
-//! Geometry processing from registered scans to scene products. For now: the
-//! merged, registered, optionally voxel-down-sampled cloud (`scan2scene cloud`),
-//! and the first cleaning stages of `scan2scene build` (outlier removal and
-//! normals, with Open3D's definitions).
+//! Geometry processing from registered scans (or mesh exports) to scene
+//! products: the merged cloud (`scan2scene cloud`) and the scene build
+//! (`scan2scene build`: cleaning, levelling, carving, TSDF reconstruction,
+//! mesh clean-up, texture atlas, semantics, the scene folder).
 
 pub mod build;
 pub mod carve;
@@ -19,4 +19,5 @@ pub mod semantics;
 pub mod simplify;
 pub mod texture;
 pub mod tsdf;
+pub mod vec3;
 pub mod voxel;

@@ -3,6 +3,7 @@
 //! of vertex heights, are skipped), flat-shaded by each face's colour and
 //! slope so walls read as outlines.
 
+use crate::vec3::{cross, norm, sub};
 use scene::Mesh;
 
 /// Render at `metres_per_pixel`, the longer side at most `max_side` pixels.
@@ -50,14 +51,8 @@ pub fn render_top(
         if top > floor + cut {
             continue;
         }
-        let e1 = [v[1][0] - v[0][0], v[1][1] - v[0][1], v[1][2] - v[0][2]];
-        let e2 = [v[2][0] - v[0][0], v[2][1] - v[0][1], v[2][2] - v[0][2]];
-        let n = [
-            e1[1] * e2[2] - e1[2] * e2[1],
-            e1[2] * e2[0] - e1[0] * e2[2],
-            e1[0] * e2[1] - e1[1] * e2[0],
-        ];
-        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
+        let n = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+        let len = norm(n).max(1e-12);
         let shade = 0.45 + 0.55 * (n[1] / len).abs();
         let c = if m.colors.is_empty() {
             [200.0, 200.0, 200.0]

@@ -19,6 +19,7 @@
 use crate::cleanup::{edge_faces, find};
 use crate::neighbours::Neighbours;
 use crate::tsdf::ColoredMesh;
+use crate::vec3::{cross, dot, norm, sub};
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
@@ -78,22 +79,6 @@ pub struct TextureReport {
     pub texels_from_vertices: u64,
     /// Share of page texels inside a chart's box.
     pub occupancy: f64,
-}
-
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// 0..6: axis · 2 + (1 if the normal points down that axis).
@@ -231,7 +216,7 @@ fn charts(m: &ColoredMesh, p: &TextureParams) -> Vec<Chart> {
         let l = old[nb[0] as usize];
         if l != old[f] && nb.iter().all(|&o| old[o as usize] == l) {
             let nf = normals[f];
-            let len = dot(nf, nf).sqrt();
+            let len = norm(nf);
             if dot(nf, label_axis(l)) > 0.3 * len {
                 label[f] = l;
             }

@@ -12,6 +12,7 @@
 //! order, so the result does not depend on the thread schedule.
 
 use crate::grid_hash::GridMap;
+use crate::vec3::{cross, sub};
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug)]
@@ -258,18 +259,6 @@ impl Tsdf {
         }
         g
     }
-}
-
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 #[cfg(test)]
