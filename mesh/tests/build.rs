@@ -1,19 +1,10 @@
 //! `scan2scene build` end to end on a virtual scan, measured against its truth.
 
-use ingest::{ReadOptions, ScanFile};
 use mesh::build::{build, BuildParams};
 use std::path::PathBuf;
 
-fn truth_points(dir: &std::path::Path) -> Vec<[f32; 3]> {
-    let vis = ScanFile::open(dir.join("truth/visible.ply"), &ReadOptions::default()).unwrap();
-    let mut pts = Vec::new();
-    vis.read_setup(0, 0, &ReadOptions::default(), &mut |c| {
-        pts.extend(c.positions.iter().map(|p| p.map(|v| v as f32)));
-        Ok(())
-    })
-    .unwrap();
-    pts
-}
+mod common;
+use common::truth_points;
 
 fn linear_to_srgb(c: f32) -> f32 {
     let s = if c <= 0.0031308 {

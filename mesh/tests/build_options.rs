@@ -8,6 +8,9 @@ use mesh::build::{build, BuildParams};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use std::path::Path;
 
+mod common;
+use common::truth_points;
+
 fn scan(dir: &Path) {
     let cfg = scans::Config {
         seed: 11,
@@ -19,17 +22,6 @@ fn scan(dir: &Path) {
         truth_density: 400.0,
     };
     scans::run(&cfg, dir, &|_| {}, &|_| {}).unwrap();
-}
-
-fn truth_points(dir: &Path) -> Vec<[f32; 3]> {
-    let vis = ScanFile::open(dir.join("truth/visible.ply"), &ReadOptions::default()).unwrap();
-    let mut pts = Vec::new();
-    vis.read_setup(0, 0, &ReadOptions::default(), &mut |c| {
-        pts.extend(c.positions.iter().map(|p| p.map(|v| v as f32)));
-        Ok(())
-    })
-    .unwrap();
-    pts
 }
 
 fn fscore_2cm(scene_glb: &Path, dir: &Path) -> mesh::quality::FScore {
