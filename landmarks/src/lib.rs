@@ -1,5 +1,15 @@
 //! Landmarks: the agent model, navigability, geodesics and rooms of a scene
-//! folder (bin `mklandmarks`, issue 5). For now: geodesic distance fields by
-//! the fast marching method.
+//! folder (bin `mklandmarks`, issue 5).
 
+pub mod agent;
+pub mod auto;
+pub mod file;
 pub mod fmm;
+mod font;
+pub mod import;
+pub mod nav;
+pub mod quality;
+pub mod render;
+pub mod room_stats;
+pub mod rooms;
+pub mod vocab;

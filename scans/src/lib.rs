@@ -72,6 +72,39 @@ fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), String> {
     scene::output::write_json(path, v).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// The truth of a building without scanning it: its mesh (scene frame),
+/// `objects.json` and `rooms.json` values, as `run` writes them.
+pub struct TruthScene {
+    pub mesh: scene::Mesh,
+    pub objects: serde_json::Value,
+    pub rooms: serde_json::Value,
+}
+
+pub fn truth_scene(seed: u64, rooms: usize) -> TruthScene {
+    let mut b = building::generate(seed, rooms);
+    let objects = furniture::furnish(seed, &mut b);
+    let scene = scanner::Scene::new(b.geometry.clone());
+    TruthScene {
+        mesh: truth::truth_mesh(&scene),
+        objects: truth::objects_json(&objects),
+        rooms: truth::rooms_json(&b),
+    }
+}
+
+/// Room types and (room, category) of every object of building `seed`,
+/// without its geometry (fast: for statistics over many buildings).
+pub fn truth_plan(seed: u64, rooms: usize) -> (Vec<String>, Vec<(usize, String)>) {
+    let mut b = building::generate(seed, rooms);
+    let objects = furniture::furnish(seed, &mut b);
+    (
+        b.rooms.iter().map(|r| r.kind.to_string()).collect(),
+        objects
+            .iter()
+            .map(|o| (o.room, o.category.to_string()))
+            .collect(),
+    )
+}
+
 /// Generate the building, scan it, and write `scans.e57`, `scans.ptx` and
 /// `truth/` under `out`. `progress` gets the columns scanned (of `total`,
 /// told once through `start`).

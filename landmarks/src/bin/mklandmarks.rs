@@ -1,0 +1,386 @@
+//! `mklandmarks`: the agent, navigability, rooms and landmarks of a scene
+//! folder; hand edits; imports from Matterport3D `.house` and AI2-THOR.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use landmarks::agent::Agent;
+use landmarks::auto::{self, AutoParams};
+use landmarks::file::{Landmarks, FILE_NAME};
+use landmarks::room_stats::RoomStats;
+use landmarks::{import, render};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "mklandmarks",
+    version,
+    about = "Rooms and landmarks of a scene folder"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct AgentArgs {
+    /// The robot's URDF (default: Habitat's ObjectNav agent).
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// Link whose origin is the camera (default: on top of the robot).
+    #[arg(long, requires = "urdf")]
+    camera_link: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the agent model a URDF (or the default) gives.
+    Agent {
+        #[command(flatten)]
+        agent: AgentArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Navigability, rooms, centres and types; writes landmarks.json and
+    /// landmarks.png into the scene folder, keeping hand edits.
+    Auto {
+        scene: PathBuf,
+        #[command(flatten)]
+        agent: AgentArgs,
+        /// room_stats.json (from `roomstats`): types rooms by their objects.
+        #[arg(long)]
+        stats: Option<PathBuf>,
+        /// Objects file (default: the folder's objects.json, if any).
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Grid cell in metres.
+        #[arg(long, default_value_t = 0.05)]
+        cell: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Set a room's type.
+    Set {
+        scene: PathBuf,
+        #[arg(long)]
+        room: u32,
+        #[arg(long = "type")]
+        room_type: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Add a room by hand at a point x,y,z (scene frame).
+    Add {
+        scene: PathBuf,
+        #[arg(long = "type")]
+        room_type: String,
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        at: [f64; 3],
+        #[arg(long)]
+        json: bool,
+    },
+    /// Remove a room (a rerun of `auto` does not bring it back).
+    Remove {
+        scene: PathBuf,
+        #[arg(long)]
+        room: u32,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Move a room's centre to x,y,z.
+    Move {
+        scene: PathBuf,
+        #[arg(long)]
+        room: u32,
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        to: [f64; 3],
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rooms and objects from a Matterport3D ASCII .house file (1.1).
+    ImportHouse {
+        file: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rooms and objects from an AI2-THOR / ProcTHOR house JSON.
+    ImportAi2thor {
+        file: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{t}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!("expected x,y,z (three finite numbers), got `{s}`")),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn agent_of(a: &AgentArgs) -> Result<Agent> {
+    Ok(match &a.urdf {
+        Some(p) => Agent::from_urdf(p, a.camera_link.as_deref())?,
+        None => Agent::default(),
+    })
+}
+
+fn print(json: bool, value: serde_json::Value, text: String) {
+    if json {
+        println!("{}", serde_json::to_string_pretty(&value).expect("JSON"));
+    } else {
+        println!("{text}");
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Agent { agent, json } => {
+            let a = agent_of(&agent)?;
+            for w in &a.warnings {
+                eprintln!("warning: {w}");
+            }
+            print(
+                json,
+                serde_json::to_value(&a)?,
+                format!(
+                    "{}: radius {:.3} m, height {:.3} m, camera at {:.3} m, hfov {}°, depth {}–{} m",
+                    a.source, a.radius, a.height, a.camera_height, a.hfov_deg, a.depth_min, a.depth_max
+                ),
+            );
+            Ok(())
+        }
+        Command::Auto {
+            scene,
+            agent,
+            stats,
+            objects,
+            cell,
+            json,
+        } => auto_command(
+            &scene,
+            &agent,
+            stats.as_deref(),
+            objects.as_deref(),
+            cell,
+            json,
+        ),
+        Command::Set {
+            scene,
+            room,
+            room_type,
+            json,
+        } => edit(&scene, json, |l| {
+            l.set_type(room, &room_type)?;
+            Ok(format!(
+                "room {room} is now a {}",
+                l.rooms
+                    .iter()
+                    .find(|r| r.id == room)
+                    .expect("edited")
+                    .room_type
+            ))
+        }),
+        Command::Add {
+            scene,
+            room_type,
+            at,
+            json,
+        } => edit(&scene, json, |l| {
+            let id = l.add(&room_type, at)?;
+            Ok(format!("added room {id}"))
+        }),
+        Command::Remove { scene, room, json } => edit(&scene, json, |l| {
+            l.remove(room)?;
+            Ok(format!("removed room {room}"))
+        }),
+        Command::Move {
+            scene,
+            room,
+            to,
+            json,
+        } => edit(&scene, json, |l| {
+            l.move_room(room, to)?;
+            Ok(format!("moved room {room}"))
+        }),
+        Command::ImportHouse { file, out, json } => {
+            let imported = import::house::read(&file)?;
+            write_import(&out, imported, json)
+        }
+        Command::ImportAi2thor { file, out, json } => {
+            let imported = import::ai2thor::read(&file)?;
+            write_import(&out, imported, json)
+        }
+    }
+}
+
+fn landmarks_path(scene: &Path) -> PathBuf {
+    scene.join(FILE_NAME)
+}
+
+fn auto_command(
+    scene: &Path,
+    agent_args: &AgentArgs,
+    stats: Option<&Path>,
+    objects: Option<&Path>,
+    cell: f64,
+    json: bool,
+) -> Result<()> {
+    if !(cell.is_finite() && (0.005..=0.5).contains(&cell)) {
+        bail!("--cell must be between 0.005 and 0.5 m, got {cell}");
+    }
+    let agent = agent_of(agent_args)?;
+    let mesh_path = auto::scene_mesh_path(scene)?;
+    let (mesh, _) =
+        ingest::read_mesh(&mesh_path).with_context(|| format!("{}", mesh_path.display()))?;
+    let objects_path = objects.map(Path::to_path_buf).or_else(|| {
+        let p = scene.join("objects.json");
+        p.exists().then_some(p)
+    });
+    let objs = match &objects_path {
+        Some(p) => auto::read_objects(p)?,
+        None => Vec::new(),
+    };
+    let stats = match stats {
+        Some(p) => {
+            let bytes =
+                std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            let s: RoomStats = serde_json::from_slice(&bytes)
+                .with_context(|| format!("{}: not a room statistic", p.display()))?;
+            s.validate().with_context(|| format!("{}", p.display()))?;
+            Some(s)
+        }
+        None => None,
+    };
+    // Hand edits first: a broken landmarks.json must stop us, not vanish.
+    let path = landmarks_path(scene);
+    let mut marks = if path.exists() {
+        Landmarks::read(&path)?
+    } else {
+        Landmarks::default()
+    };
+    let params = AutoParams {
+        nav: landmarks::nav::NavParams {
+            cell,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let result = auto::run(&mesh, &agent, &objs, stats.as_ref(), &params)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", mesh_path.display()))?;
+    let made_with = json!({
+        "tool": concat!("mklandmarks ", env!("CARGO_PKG_VERSION")),
+        "mesh": mesh_path.file_name().and_then(|n| n.to_str()),
+        "objects": objs.len(),
+        "stats": stats.as_ref().map(|_| true).unwrap_or(false),
+        "agent": agent,
+        "navigation": params.nav,
+        "rooms": params.rooms,
+    });
+    marks.merge_auto(result.rooms.clone(), result.levels.clone(), made_with);
+    marks
+        .write(&path)
+        .with_context(|| format!("{}", path.display()))?;
+    let png = scene.join("landmarks.png");
+    scene::output::write_atomic(
+        &png,
+        &render::png_bytes(&render::render(&result, &marks.rooms)),
+    )
+    .with_context(|| format!("{}", png.display()))?;
+    let summary = json!({
+        "landmarks": path,
+        "picture": png,
+        "levels": marks.levels,
+        "rooms": marks.rooms.iter().map(|r| json!({"id": r.id, "type": r.room_type, "center": r.center, "area_m2": r.area_m2, "source": r.source, "objects": r.objects.len()})).collect::<Vec<_>>(),
+        "objects": objs.len(),
+    });
+    let text = marks
+        .rooms
+        .iter()
+        .map(|r| {
+            format!(
+                "room {:>2} {:<12} {:>6.1} m² at ({:.2}, {:.2}, {:.2}) [{:?}]",
+                r.id, r.room_type, r.area_m2, r.center[0], r.center[1], r.center[2], r.source
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    print(
+        json,
+        summary,
+        format!("{}\nwrote {} and {}", text, path.display(), png.display()),
+    );
+    Ok(())
+}
+
+fn edit(scene: &Path, json: bool, f: impl FnOnce(&mut Landmarks) -> Result<String>) -> Result<()> {
+    let path = landmarks_path(scene);
+    if !path.exists() {
+        bail!(
+            "{}: no landmarks yet; run `mklandmarks auto {}` or an import first",
+            path.display(),
+            scene.display()
+        );
+    }
+    let mut marks = Landmarks::read(&path)?;
+    let message = f(&mut marks)?;
+    marks
+        .write(&path)
+        .with_context(|| format!("{}", path.display()))?;
+    print(json, serde_json::to_value(&marks)?, message);
+    Ok(())
+}
+
+fn write_import(out: &Path, imported: import::Imported, json: bool) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let path = landmarks_path(out);
+    let mut marks = if path.exists() {
+        Landmarks::read(&path)?
+    } else {
+        Landmarks::default()
+    };
+    marks.rooms = imported.rooms;
+    marks.removed.clear();
+    marks.levels = imported.levels;
+    marks.made_with = imported.made_with;
+    let objects_path = out.join("objects.json");
+    scene::output::write_json(&objects_path, &imported.objects)
+        .with_context(|| format!("{}", objects_path.display()))?;
+    marks
+        .write(&path)
+        .with_context(|| format!("{}", path.display()))?;
+    print(
+        json,
+        json!({"landmarks": path, "objects": objects_path, "rooms": marks.rooms.len(), "object_count": imported.object_count}),
+        format!(
+            "{} rooms, {} objects → {}",
+            marks.rooms.len(),
+            imported.object_count,
+            out.display()
+        ),
+    );
+    Ok(())
+}
