@@ -82,11 +82,13 @@ pub fn resolve_substitutions(text: &str) -> Result<String, String> {
             Some("optenv") if words.next().is_some() => {
                 out.push_str(&words.collect::<Vec<_>>().join(" "));
             }
-            _ => return Err(format!(
+            _ => {
+                return Err(format!(
                 "line {}: `$({inner})` is a ROS substitution that only `$(optenv NAME default)` \
                      can stand in for here; run xacro/roslaunch first",
                 line_of(text, text.len() - rest.len() + start)
-            )),
+            ))
+            }
         }
         rest = &after[end + 1..];
     }

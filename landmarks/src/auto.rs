@@ -116,19 +116,12 @@ pub fn parse_objects(bytes: &[u8]) -> Result<Vec<SceneObject>, String> {
         .collect()
 }
 
+#[derive(Default)]
 pub struct AutoParams {
     pub nav: NavParams,
     pub rooms: RoomParams,
 }
 
-impl Default for AutoParams {
-    fn default() -> Self {
-        AutoParams {
-            nav: NavParams::default(),
-            rooms: RoomParams::default(),
-        }
-    }
-}
 
 /// Everything `auto` found: the grid (for the picture and later stages),
 /// room labels per level, the rooms.
@@ -224,11 +217,11 @@ pub fn run(
             } else {
                 nav.centre(nearest(&|_| true).expect("a room has cells"))
             };
+            // On the floor: not on a bed or table that covers the centre.
             let centre_y = nav
                 .cell_of(centre_xz)
-                .map(|i| level.floor[i])
-                .filter(|h| !h.is_nan())
-                .map(f64::from)
+                .map(|i| level.floor[i] as f64)
+                .filter(|h| (h - level.height).abs() <= agent.max_climb)
                 .unwrap_or(level.height);
             let on_main = nearest(&|i| level.island[i] == 0);
             let navigable_center = on_main

@@ -5,8 +5,9 @@
 //! Merge rule (`merge_auto`): rooms made or touched by hand (`manual`) and
 //! imported ones stay as they are; a fresh automatic room is dropped where
 //! its polygon holds a kept room's centre or a removed room's centre (the
-//! hand edit wins there). Kept rooms keep their ids; new automatic rooms
-//! take the smallest free ones.
+//! hand edit wins there). Kept rooms keep their ids, and so does an
+//! automatic room found again (its polygon holds the old one's centre);
+//! other new rooms take the smallest id neither used nor removed.
 
 use crate::vocab;
 use serde::{Deserialize, Serialize};
@@ -268,24 +269,53 @@ impl Landmarks {
         levels: Vec<LevelInfo>,
         made_with: serde_json::Value,
     ) {
-        let kept: Vec<Room> = self
-            .rooms
-            .drain(..)
-            .filter(|r| r.source != Source::Auto)
-            .collect();
+        let (kept, old_auto): (Vec<Room>, Vec<Room>) =
+            self.rooms.drain(..).partition(|r| r.source != Source::Auto);
         let blocked: Vec<[f64; 2]> = kept
             .iter()
             .map(|r| [r.center[0], r.center[2]])
             .chain(self.removed.iter().map(|r| [r.center[0], r.center[2]]))
             .collect();
+        let retired: Vec<u32> = self.removed.iter().map(|r| r.id).collect();
         let mut rooms = kept;
-        for mut r in fresh {
+        let mut placed: Vec<Room> = Vec::new();
+        for r in fresh {
             if blocked.iter().any(|&p| contains(&r.polygon, p)) {
                 continue;
             }
-            r.id = (0..)
-                .find(|i| rooms.iter().all(|k| k.id != *i))
-                .expect("a free id");
+            placed.push(r);
+        }
+        // The same room found again keeps its id.
+        let mut ids: Vec<Option<u32>> = placed
+            .iter()
+            .map(|r| {
+                old_auto
+                    .iter()
+                    .find(|o| {
+                        o.level == r.level && contains(&r.polygon, [o.center[0], o.center[2]])
+                    })
+                    .map(|o| o.id)
+            })
+            .collect();
+        for k in 0..ids.len() {
+            let taken = |id: u32, ids: &[Option<u32>]| {
+                rooms.iter().any(|x| x.id == id) || ids[..k].contains(&Some(id))
+            };
+            if ids[k].is_some_and(|id| taken(id, &ids)) {
+                ids[k] = None;
+            }
+        }
+        for (k, mut r) in placed.into_iter().enumerate() {
+            r.id = match ids[k] {
+                Some(id) => id,
+                None => (0..)
+                    .find(|i| {
+                        !retired.contains(i)
+                            && rooms.iter().all(|x| x.id != *i)
+                            && !ids.contains(&Some(*i))
+                    })
+                    .expect("a free id"),
+            };
             rooms.push(r);
         }
         rooms.sort_by_key(|r| r.id);

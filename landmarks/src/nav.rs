@@ -311,12 +311,13 @@ fn column_floors(
     (floors, covered, walk)
 }
 
-/// Unseen floor: 4-connected patches of cells whose columns hold no surface
-/// near the level, away from the grid's border. Patches no larger than
-/// `max_floor_hole` with at least half their ring floor at the level's
-/// height (within a step) are filled at the ring's median height (tripod
-/// discs, small shadows); the larger enclosed ones are returned as unseen
-/// room space (never navigable, but inside the rooms).
+/// Unseen floor: cells whose columns hold no surface near the level but a
+/// ceiling above it (indoors; a scanner sees ceilings well, floors far away
+/// or in shadows poorly). 4-connected patches of them no larger than
+/// `max_floor_hole`, with at least half their ring floor at the level's
+/// height (within a step), are filled at the ring's median height (tripod
+/// discs, small shadows); the rest is returned as unseen room space (never
+/// navigable, but inside the rooms).
 #[allow(clippy::too_many_arguments)]
 fn fill_floor_holes(
     floor: &[f32],
@@ -330,39 +331,43 @@ fn fill_floor_holes(
 ) -> (Vec<f32>, Vec<bool>, Vec<bool>) {
     let n = width * height;
     let (lo, hi) = ((level - 0.5) as f32, (level + agent.height + 0.5) as f32);
-    let empty: Vec<bool> = (0..n)
+    let (ceiling_lo, ceiling_hi) = (
+        (level + params.wall_band[1]) as f32,
+        (level + params.max_ceiling) as f32,
+    );
+    let unseen: Vec<bool> = (0..n)
         .map(|i| {
+            let col = &pieces[starts[i]..starts[i + 1]];
             floor[i].is_nan()
-                && !pieces[starts[i]..starts[i + 1]]
-                    .iter()
-                    .any(|p| p.hi >= lo && p.lo <= hi)
+                && !col.iter().any(|p| p.hi >= lo && p.lo <= hi)
+                && col.iter().any(|p| p.lo >= ceiling_lo && p.hi <= ceiling_hi)
         })
         .collect();
-    let (label, sizes) = components(width, height, &empty, |_, _| true);
+    let (label, sizes) = components(width, height, &unseen, |_, _| true);
     let max_cells = (params.max_floor_hole / (params.cell * params.cell)) as usize;
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); sizes.len()];
     for i in 0..n {
-        if label[i] != u32::MAX {
+        if label[i] != u32::MAX && sizes[label[i] as usize] <= max_cells {
             members[label[i] as usize].push(i);
         }
     }
     let mut out = floor.to_vec();
     let mut filled = vec![false; n];
-    let mut enclosed = vec![false; sizes.len()];
     for (id, cells) in members.iter().enumerate() {
         if cells.is_empty() {
             continue;
         }
         let mut ring_floor = Vec::new();
         let mut ring_other = 0usize;
-        let mut at_border = false;
         for &i in cells {
             let (x, y) = (i % width, i / width);
-            if x == 0 || y == 0 || x + 1 == width || y + 1 == height {
-                at_border = true;
-                break;
-            }
-            for j in [i - 1, i + 1, i - width, i + width] {
+            let around = [
+                (x > 0).then(|| i - 1),
+                (x + 1 < width).then(|| i + 1),
+                (y > 0).then(|| i - width),
+                (y + 1 < height).then(|| i + width),
+            ];
+            for j in around.into_iter().flatten() {
                 if label[j] == id as u32 {
                     continue;
                 }
@@ -373,15 +378,11 @@ fn fill_floor_holes(
                 }
             }
         }
-        if at_border {
-            continue;
-        }
-        enclosed[id] = true;
         // Half the ring floor at the level's height (beds and tables that
         // border the patch are a step up; walls and furniture count against).
         let total = ring_floor.len() + ring_other;
         ring_floor.retain(|&r| (r as f64 - level).abs() <= agent.max_climb);
-        if cells.len() > max_cells || ring_floor.is_empty() || ring_floor.len() * 2 < total {
+        if ring_floor.is_empty() || ring_floor.len() * 2 < total {
             continue;
         }
         ring_floor.sort_by(f32::total_cmp);
@@ -391,9 +392,7 @@ fn fill_floor_holes(
             filled[i] = true;
         }
     }
-    let unseen_inside = (0..n)
-        .map(|i| label[i] != u32::MAX && enclosed[label[i] as usize] && !filled[i])
-        .collect();
+    let unseen_inside = (0..n).map(|i| unseen[i] && !filled[i]).collect();
     (out, filled, unseen_inside)
 }
 

@@ -2,7 +2,7 @@
 //! segmentation precision and recall, centre distances, type accuracy.
 //!
 //! On the grid's room space (floor without walls, where both can say
-//! anything): for every segment, its best-overlapping truth room's share of
+//! anything), less the cells touching walls: for every segment, its best-overlapping truth room's share of
 //! the segment (precision) and of the truth room (recall), averaged over
 //! segments; also the recall averaged over truth rooms, which a missed room
 //! pulls down. Each truth room is matched to the segment overlapping it
@@ -79,9 +79,25 @@ pub fn evaluate(result: &AutoResult, rooms: &[Room], truth: &[TruthRoom]) -> Qua
     let level = &nav.levels[0];
     let label = &result.labels[0];
     let n = nav.width * nav.height;
+    // Cells touching a wall cell are left out: the truth polygons run along
+    // wall centre lines, and a wall's inside (between its faces) reads as
+    // room space in a truth mesh whose floor runs under the walls.
+    let near_wall = |i: usize| {
+        let (x, y) = ((i % nav.width) as isize, (i / nav.width) as isize);
+        (-1..=1).any(|dy| {
+            (-1..=1).any(|dx| {
+                let (u, v) = (x + dx, y + dy);
+                u >= 0
+                    && v >= 0
+                    && (u as usize) < nav.width
+                    && (v as usize) < nav.height
+                    && level.wall[v as usize * nav.width + u as usize]
+            })
+        })
+    };
     let truth_label: Vec<Option<usize>> = (0..n)
         .map(|i| {
-            if !level.room_space[i] {
+            if !level.room_space[i] || near_wall(i) {
                 return None;
             }
             let c = nav.centre(i);
@@ -98,7 +114,7 @@ pub fn evaluate(result: &AutoResult, rooms: &[Room], truth: &[TruthRoom]) -> Qua
         if let Some(t) = truth_label[i] {
             truth_size[t] += 1;
         }
-        if label[i] == u32::MAX {
+        if label[i] == u32::MAX || near_wall(i) {
             continue;
         }
         let s = (label[i] - first) as usize;

@@ -24,6 +24,10 @@ pub struct RoomParams {
     pub merge_border: f64,
     /// Regions smaller than this (m²) join a neighbour.
     pub min_room_area: f64,
+    /// Regions up to this area (m²) that border no other region join the
+    /// nearest one within `isolated_reach` (m).
+    pub max_isolated_area: f64,
+    pub isolated_reach: f64,
 }
 
 impl Default for RoomParams {
@@ -32,7 +36,9 @@ impl Default for RoomParams {
             seed_clearance: 0.55,
             merge_clearance: 0.65,
             merge_border: 1.4,
-            min_room_area: 1.0,
+            min_room_area: 2.0,
+            max_isolated_area: 3.0,
+            isolated_reach: 0.5,
         }
     }
 }
@@ -160,6 +166,51 @@ pub fn segment(
         let into = best.unwrap_or(u32::MAX);
         for l in label.iter_mut().filter(|l| **l == tiny) {
             *l = into;
+        }
+    }
+    // Small regions walled off from every other (a shower cabin, the space
+    // behind a wardrobe) are part of the room across the wall: they join
+    // the region nearest to them within `isolated_reach`.
+    let bordered: std::collections::BTreeSet<u32> =
+        borders(&label).keys().flat_map(|&(a, b)| [a, b]).collect();
+    let mut size: BTreeMap<u32, usize> = BTreeMap::new();
+    for &l in label.iter().filter(|l| **l != u32::MAX) {
+        *size.entry(l).or_default() += 1;
+    }
+    let max_isolated = (p.max_isolated_area / (cell * cell)) as usize;
+    let reach = (p.isolated_reach / cell).ceil() as usize;
+    for (&l, &s) in &size {
+        if bordered.contains(&l) || s > max_isolated {
+            continue;
+        }
+        // Breadth-first out of the region, through anything, `reach` steps.
+        let mut seen = vec![false; n];
+        let mut frontier: Vec<usize> = (0..n).filter(|&i| label[i] == l).collect();
+        for &i in &frontier {
+            seen[i] = true;
+        }
+        let mut into = None;
+        'grow: for _ in 0..reach {
+            let mut next = Vec::new();
+            for &i in &frontier {
+                for j in neighbours(width, height, i) {
+                    if seen[j] {
+                        continue;
+                    }
+                    seen[j] = true;
+                    if label[j] != u32::MAX && label[j] != l {
+                        into = Some(label[j]);
+                        break 'grow;
+                    }
+                    next.push(j);
+                }
+            }
+            frontier = next;
+        }
+        if let Some(to) = into {
+            for x in label.iter_mut().filter(|x| **x == l) {
+                *x = to;
+            }
         }
     }
     // Number the rooms by their first cell (row-major): deterministic.

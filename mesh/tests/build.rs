@@ -105,6 +105,34 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     eprintln!("{f:?}");
     assert!(f[1].f >= 0.95, "F at 2 cm: {:?}", f[1]);
     assert!(f[0].f >= 0.9, "F at 1 cm: {:?}", f[0]);
+    // The next stage on what we built: rooms and centres against the truth.
+    let objects = landmarks::auto::read_objects(&d.path().join("truth/objects.json")).unwrap();
+    let marks = landmarks::auto::run(
+        &ours,
+        &landmarks::agent::Agent::default(),
+        &objects,
+        None,
+        &Default::default(),
+    )
+    .unwrap();
+    let truth_rooms: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("truth/rooms.json")).unwrap()).unwrap();
+    let q = landmarks::quality::evaluate(
+        &marks,
+        &marks.rooms,
+        &landmarks::quality::truth_rooms(&truth_rooms).unwrap(),
+    );
+    eprintln!(
+        "landmarks: {} segments / {} rooms, P {:.3} R {:.3}, centres {}",
+        q.segments, q.truth_rooms, q.precision, q.recall, q.centres_within_half_metre
+    );
+    assert_eq!(q.segments, q.truth_rooms);
+    assert!(q.precision >= 0.9 && q.recall >= 0.9, "{q:?}");
+    assert_eq!(
+        q.centres_within_half_metre, q.truth_rooms,
+        "{:?}",
+        q.matches
+    );
     // The scene folder says where it came from and how to load it in Habitat.
     let sj: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("scene.json")).unwrap()).unwrap();
