@@ -122,7 +122,6 @@ pub struct AutoParams {
     pub rooms: RoomParams,
 }
 
-
 /// Everything `auto` found: the grid (for the picture and later stages),
 /// room labels per level, the rooms.
 pub struct AutoResult {

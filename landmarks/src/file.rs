@@ -133,9 +133,13 @@ impl Landmarks {
             message,
         };
         let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let l: Landmarks = serde_json::from_slice(&bytes)
-            .map_err(|e| err(format!("not a landmarks file: {e}")))?;
-        l.validate().map_err(err)?;
+        Landmarks::parse(&bytes).map_err(err)
+    }
+
+    pub fn parse(bytes: &[u8]) -> Result<Landmarks, String> {
+        let l: Landmarks =
+            serde_json::from_slice(bytes).map_err(|e| format!("not a landmarks file: {e}"))?;
+        l.validate()?;
         Ok(l)
     }
 

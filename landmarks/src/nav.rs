@@ -135,6 +135,28 @@ impl NavGrid {
     pub fn centre(&self, i: usize) -> [f64; 2] {
         self.to_scene(self.fmm_grid().centre(i))
     }
+    /// Geodesic distance (metres) over `level`'s navigable cells from scene
+    /// points (x, y, z); second-order fast marching.
+    pub fn geodesic(&self, level: usize, sources: &[[f64; 3]]) -> Vec<f64> {
+        let local: Vec<[f64; 2]> = sources
+            .iter()
+            .map(|p| self.to_local([p[0], p[2]]))
+            .collect();
+        crate::fmm::distance_from_points(
+            self.fmm_grid(),
+            &self.levels[level].navigable,
+            &local,
+            crate::fmm::Order::Second,
+        )
+    }
+
+    /// The shortest path (scene x, z) from `from` down a `geodesic` field.
+    pub fn path(&self, dist: &[f64], from: [f64; 3]) -> Option<Vec<[f64; 2]>> {
+        let path =
+            crate::fmm::shortest_path(self.fmm_grid(), dist, self.to_local([from[0], from[2]]))?;
+        Some(path.into_iter().map(|q| self.to_scene(q)).collect())
+    }
+
     /// The level whose floor is closest below `y` (+ a step).
     pub fn level_at(&self, y: f64) -> Option<&Level> {
         self.levels
@@ -810,5 +832,22 @@ mod tests {
         assert!(!probe(0.9, 1.5), "beside the block");
         assert!(!probe(0.1, 1.5), "within the radius of the wall");
         assert!(l.floor[nav.cell_of([1.5, 1.5]).unwrap()] == 0.5);
+
+        // Geodesics: straight across open floor, and around the grown block
+        // by hand (tangents to its r = 0.2 corner arcs, arcs, the 1 m side):
+        // 2 · (√(0.6403² − 0.2²) + 0.2 · 1.2137) + 1 = 2.702 m.
+        let d = nav.geodesic(0, &[[0.5, 0.0, 2.7]]);
+        let at = |x: f64, z: f64| d[nav.cell_of([x, z]).unwrap()];
+        assert!((at(3.5, 2.7) - 3.0).abs() < 0.03, "{}", at(3.5, 2.7));
+        let d = nav.geodesic(0, &[[1.5, 0.0, 0.6]]);
+        let around = d[nav.cell_of([1.5, 2.4]).unwrap()];
+        assert!((around - 2.702).abs() < 0.08, "around the block {around}");
+        let path = nav.path(&d, [1.5, 0.0, 2.4]).unwrap();
+        let end = path.last().unwrap();
+        assert!(
+            (end[0] - 1.5).abs() < 0.1 && (end[1] - 0.6).abs() < 0.1,
+            "{end:?}"
+        );
+        assert!((crate::fmm::path_length(&path) - around).abs() < 0.1);
     }
 }

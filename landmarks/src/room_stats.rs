@@ -102,6 +102,14 @@ impl RoomStats {
         }
     }
 
+    /// A `room_stats.json`, checked.
+    pub fn parse(bytes: &[u8]) -> Result<RoomStats, StatsError> {
+        let s: RoomStats = serde_json::from_slice(bytes)
+            .map_err(|e| StatsError(format!("not a room statistic: {e}")))?;
+        s.validate()?;
+        Ok(s)
+    }
+
     pub fn validate(&self) -> Result<(), StatsError> {
         let (nt, nc) = (self.room_types.len(), self.categories.len());
         if nt == 0 || nc == 0 {

@@ -111,6 +111,11 @@ fn house_errors_name_the_line() {
         ),
         (text.replace("C 0 1", "X 0 1"), "unknown line type `X`"),
         (String::new(), "empty file"),
+        // Found by the `house` fuzz target: a V line one field short of its point.
+        (
+            text.replace("V 5 1 -  6 0 0  0 0 1  0 0 0", "V 5 1 -  6 0"),
+            "line 19: `V` line has 6 fields, needs 7",
+        ),
     ];
     for (t, want) in cases {
         let e = house::parse(&t)

@@ -268,10 +268,7 @@ fn auto_command(
         Some(p) => {
             let bytes =
                 std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            let s: RoomStats = serde_json::from_slice(&bytes)
-                .with_context(|| format!("{}: not a room statistic", p.display()))?;
-            s.validate().with_context(|| format!("{}", p.display()))?;
-            Some(s)
+            Some(RoomStats::parse(&bytes).with_context(|| format!("{}", p.display()))?)
         }
         None => None,
     };

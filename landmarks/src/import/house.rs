@@ -149,7 +149,7 @@ pub fn parse(text: &str) -> Result<Imported, String> {
                 first_surface.entry(r).or_insert(s);
             }
             "V" => {
-                l.need(6)?;
+                l.need(7)?;
                 vertices.entry(l.int(2)?).or_default().push(l.point(4)?);
             }
             "C" => {
