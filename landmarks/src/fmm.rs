@@ -100,8 +100,10 @@ struct Marcher {
 /// non-negative numbers sort as the numbers). f32 only orders the queue
 /// (near-ties within 1e-7 relative pop by cell index, harmless to the
 /// march); distances stay f64. Entries are not removed when a cell
-/// improves: the latest is the one whose key matches the cell's distance. (A radix heap,
-/// which fast marching's monotone pops allow, measured 20 % slower here.)
+/// improves: the latest is the one whose key matches the cell's distance
+/// (about half the pops are stale). Measured slower here, on the 800 × 800
+/// benchmark: a radix heap (+30 %), a ring of bucket heaps (+30 %), an
+/// indexed heap with decrease-key (+10–40 %), a 4-ary heap (+70 %).
 struct Queue {
     h: BinaryHeap<Reverse<u64>>,
 }
