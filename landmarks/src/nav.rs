@@ -107,6 +107,8 @@ pub struct NavGrid {
 pub enum NavError {
     #[error("the scene has no triangles")]
     Empty,
+    #[error("the scene has a vertex that is not a finite number")]
+    NonFinite,
     #[error("the scene has no floor: no upward surface with {0:.1} m² of free space above it")]
     NoFloor(f64),
     #[error("grid of {0} × {1} cells at {2} m is too large (scene bounds wrong?)")]
@@ -561,6 +563,9 @@ pub fn build(mesh: &Mesh, agent: &Agent, params: &NavParams) -> Result<NavGrid, 
         hi[0] = hi[0].max(p[0] as f64);
         hi[1] = hi[1].max(p[2] as f64);
     }
+    if mesh.positions.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(NavError::NonFinite);
+    }
     // One spare cell around, on a grid of multiples of the cell size so
     // that reruns on edited meshes keep their cells.
     let origin = [
@@ -635,6 +640,21 @@ pub fn build(mesh: &Mesh, agent: &Agent, params: &NavParams) -> Result<NavGrid, 
     }
     if level_heights.is_empty() {
         return Err(NavError::NoFloor(params.min_level_area));
+    }
+    // Each level at the mean height of the covered floor in its bin.
+    for (lh, _) in &mut level_heights {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (floors, covered, _) in &columns {
+            for (&h, _) in floors.iter().zip(covered).filter(|(_, &c)| c) {
+                if ((h as f64) - *lh).abs() <= bin / 2.0 {
+                    sum += h as f64;
+                    n += 1;
+                }
+            }
+        }
+        if n > 0 {
+            *lh = sum / n as f64;
+        }
     }
     // A level's floors: from half a metre below it to half a metre below
     // the next (the top level: up to a storey above it).
