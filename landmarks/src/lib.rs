@@ -5,7 +5,7 @@ pub mod agent;
 pub mod auto;
 pub mod file;
 pub mod fmm;
-mod font;
+pub mod font;
 pub mod import;
 pub mod nav;
 pub mod quality;

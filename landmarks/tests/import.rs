@@ -1,6 +1,6 @@
 //! Imports: a hand-written Matterport3D `.house` (no real one is public)
 //! and AI2-THOR's `train_4.json` (tests/fixtures, Apache-2.0, see
-//! LICENSE.ai2thor), against values computed by hand / by Python from the
+//! ai2thor/LICENSE), against values computed by hand / by Python from the
 //! same JSON.
 
 use landmarks::file::{Landmarks, Source};
@@ -132,7 +132,7 @@ fn house_errors_name_the_line() {
 
 #[test]
 fn ai2thor_train_4() {
-    let h = ai2thor::read(&fixture("train_4.json")).unwrap();
+    let h = ai2thor::read(&fixture("ai2thor/train_4.json")).unwrap();
     let types: Vec<&str> = h.rooms.iter().map(|r| r.room_type.as_str()).collect();
     assert_eq!(types, ["bedroom", "bathroom", "kitchen", "living room"]);
     // Shoelace areas of the fixture's floorPolygon, computed in Python.
@@ -160,7 +160,7 @@ fn ai2thor_train_4() {
 
 #[test]
 fn ai2thor_errors() {
-    let text = std::fs::read_to_string(fixture("train_4.json")).unwrap();
+    let text = std::fs::read_to_string(fixture("ai2thor/train_4.json")).unwrap();
     for (t, want) in [
         (
             text.replacen("\"Bedroom\"", "\"Spaceship\"", 1),

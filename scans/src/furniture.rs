@@ -8,29 +8,7 @@ use crate::geometry::{Geometry, Owner};
 use crate::rng::Rng;
 
 /// The 21 ObjectNav categories with their mpcat40 indices.
-pub const CATEGORIES: [(&str, u32); 21] = [
-    ("chair", 3),
-    ("table", 5),
-    ("picture", 6),
-    ("cabinet", 7),
-    ("cushion", 8),
-    ("sofa", 10),
-    ("bed", 11),
-    ("chest_of_drawers", 13),
-    ("plant", 14),
-    ("sink", 15),
-    ("toilet", 18),
-    ("stool", 19),
-    ("towel", 20),
-    ("tv_monitor", 22),
-    ("shower", 23),
-    ("bathtub", 25),
-    ("counter", 26),
-    ("fireplace", 27),
-    ("gym_equipment", 33),
-    ("seating", 34),
-    ("clothes", 38),
-];
+pub const CATEGORIES: [(&str, u32); 21] = scene::vocab::OBJECTNAV_CATEGORIES;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Place {

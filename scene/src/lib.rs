@@ -9,6 +9,7 @@ pub mod output;
 pub mod ply;
 pub mod points;
 pub mod pose;
+pub mod vocab;
 
 pub use frame::{scan_to_scene, SCAN_TO_SCENE};
 pub use mesh::{Material, Mesh, Texture, UpAxis};
