@@ -1,0 +1,218 @@
+//! `mkepisodes`: Habitat ObjectNav-v1 episode datasets (with landmarks)
+//! from scene folders.
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use export::habitat;
+use export::EpisodeParams;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "mkepisodes",
+    version,
+    about = "Habitat ObjectNav-v1 datasets from scene folders"
+)]
+struct Cli {
+    #[arg(required = true)]
+    scenes: Vec<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+    /// Scene shares per split, e.g. train=0.8,val=0.1,test=0.1.
+    #[arg(long, default_value = "train=0.8,val=0.1,test=0.1")]
+    splits: String,
+    #[arg(long, default_value_t = 100)]
+    episodes_per_scene: usize,
+    #[arg(long, default_value_t = 5.0)]
+    min_geodesic: f64,
+    #[arg(long, default_value_t = 30.0)]
+    max_geodesic: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_splits(s: &str) -> Result<Vec<(String, f64)>> {
+    let mut out = Vec::new();
+    for part in s.split(',') {
+        let (name, share) = part
+            .split_once('=')
+            .with_context(|| format!("--splits: `{part}` is not name=share"))?;
+        let share: f64 = share
+            .trim()
+            .parse()
+            .with_context(|| format!("--splits: `{share}` is not a number"))?;
+        if !(share.is_finite() && share >= 0.0) || name.trim().is_empty() || name.contains('/') {
+            bail!("--splits: `{part}` needs a plain name and a share ≥ 0");
+        }
+        out.push((name.trim().to_string(), share));
+    }
+    let total: f64 = out.iter().map(|s| s.1).sum();
+    if total <= 0.0 {
+        bail!("--splits: the shares add up to nothing");
+    }
+    Ok(out)
+}
+
+/// Scenes to splits: a seeded shuffle, then consecutive runs in proportion
+/// (largest remainders), every split with a positive share getting a scene
+/// while there are enough.
+fn assign(n: usize, splits: &[(String, f64)], seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut rng = export::Rng::new(seed, "splits");
+    for i in (1..n).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    let total: f64 = splits.iter().map(|s| s.1).sum();
+    let exact: Vec<f64> = splits.iter().map(|s| s.1 / total * n as f64).collect();
+    let mut counts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
+    let mut rest = n - counts.iter().sum::<usize>();
+    let mut by_remainder: Vec<usize> = (0..splits.len()).collect();
+    by_remainder.sort_by(|&a, &b| {
+        (exact[b] - exact[b].floor())
+            .total_cmp(&(exact[a] - exact[a].floor()))
+            .then(a.cmp(&b))
+    });
+    for &k in by_remainder.iter().cycle().take(splits.len() * 2) {
+        if rest == 0 {
+            break;
+        }
+        if splits[k].1 > 0.0 && (counts[k] == 0 || exact[k] > counts[k] as f64) {
+            counts[k] += 1;
+            rest -= 1;
+        }
+    }
+    let mut split_of = vec![0; n];
+    let mut at = 0;
+    for (k, &c) in counts.iter().enumerate() {
+        for _ in 0..c {
+            if at < n {
+                split_of[order[at]] = k;
+                at += 1;
+            }
+        }
+    }
+    split_of
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let splits = parse_splits(&cli.splits)?;
+    if !(cli.min_geodesic.is_finite()
+        && cli.max_geodesic.is_finite()
+        && cli.min_geodesic >= 0.0
+        && cli.max_geodesic > cli.min_geodesic)
+    {
+        bail!(
+            "--min-geodesic {} and --max-geodesic {} make an empty range",
+            cli.min_geodesic,
+            cli.max_geodesic
+        );
+    }
+    let params = EpisodeParams {
+        episodes_per_scene: cli.episodes_per_scene,
+        min_geodesic: cli.min_geodesic,
+        max_geodesic: cli.max_geodesic,
+        seed: cli.seed,
+    };
+    let split_of = assign(cli.scenes.len(), &splits, cli.seed);
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(cli.scenes.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} scenes {msg}").expect("template"),
+    );
+    // Everything is made in memory first: a bad scene leaves no dataset.
+    let mut contents = Vec::new();
+    let mut reports = Vec::new();
+    let mut names = std::collections::BTreeSet::new();
+    for (k, folder) in cli.scenes.iter().enumerate() {
+        let input = export::read_scene(folder)?;
+        if !names.insert(input.name.clone()) {
+            bail!(
+                "{}: two scenes are named `{}`",
+                folder.display(),
+                input.name
+            );
+        }
+        bar.set_message(input.name.clone());
+        let (content, report) = export::scene_content(&input, &params)?;
+        habitat::check_content(&content)
+            .map_err(|e| anyhow::anyhow!("{}: internal check: {e}", folder.display()))?;
+        contents.push((split_of[k], input.name.clone(), content));
+        reports.push(report);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let total: usize = reports.iter().map(|r| r.episodes).sum();
+    if total == 0 {
+        bail!(
+            "no episode could be made ({} scenes; goals {}, objects without view points {}): check the geodesic range and the objects",
+            reports.len(),
+            reports.iter().map(|r| r.goals).sum::<usize>(),
+            reports.iter().map(|r| r.dropped_objects).sum::<usize>()
+        );
+    }
+    for r in &reports {
+        if r.unfilled > 0 || r.dropped_objects > 0 {
+            eprintln!(
+                "warning: {}: {} episodes not made, {} objects without view points",
+                r.scene, r.unfilled, r.dropped_objects
+            );
+        }
+    }
+    std::fs::create_dir_all(&cli.out)
+        .with_context(|| format!("{}: cannot create", cli.out.display()))?;
+    for (k, (name, _)) in splits.iter().enumerate() {
+        habitat::write_gz(
+            &cli.out.join(name).join(format!("{name}.json.gz")),
+            &habitat::split_file(),
+        )
+        .with_context(|| format!("{}", cli.out.display()))?;
+        for (s, scene, content) in &contents {
+            if *s == k {
+                let path = cli
+                    .out
+                    .join(name)
+                    .join("content")
+                    .join(format!("{scene}.json.gz"));
+                habitat::write_gz(&path, content).with_context(|| format!("{}", path.display()))?;
+            }
+        }
+    }
+    scene::output::write_json(
+        &cli.out.join(habitat::SCENE_DATASET_CONFIG),
+        &habitat::scene_dataset_config(),
+    )?;
+    let summary = serde_json::json!({
+        "out": cli.out,
+        "episodes": total,
+        "scenes": reports,
+        "splits": splits.iter().enumerate().map(|(k, (n, _))| serde_json::json!({"name": n, "scenes": contents.iter().filter(|c| c.0 == k).map(|c| c.1.clone()).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+    });
+    if cli.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "{total} episodes from {} scenes → {}",
+            reports.len(),
+            cli.out.display()
+        );
+    }
+    Ok(())
+}
