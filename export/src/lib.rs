@@ -15,6 +15,7 @@
 //! draws come from one seeded generator per scene (SplitMix64 keyed by the
 //! seed and the scene name), so datasets are byte-identical per seed.
 
+pub mod figures;
 pub mod habitat;
 
 use landmarks::agent::Agent;

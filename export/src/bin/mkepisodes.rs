@@ -199,6 +199,19 @@ fn run(cli: Cli) -> Result<()> {
         &cli.out.join(habitat::SCENE_DATASET_CONFIG),
         &habitat::scene_dataset_config(),
     )?;
+    let episodes = contents.iter().flat_map(|c| c.2["episodes"].as_array().into_iter().flatten());
+    let (mut geodesic, mut categories) = (Vec::new(), Vec::new());
+    for e in episodes {
+        geodesic.push(e["info"]["geodesic_distance"].as_f64().unwrap_or(0.0));
+        categories.push(e["object_category"].as_str().unwrap_or("").to_string());
+    }
+    for (name, img) in [
+        ("geodesic_distances.png", export::figures::geodesic_histogram(&geodesic)),
+        ("goal_categories.png", export::figures::category_histogram(&categories)),
+    ] {
+        let path = cli.out.join(name);
+        scene::output::write_atomic(&path, &export::figures::png(&img)).with_context(|| format!("{}", path.display()))?;
+    }
     let summary = serde_json::json!({
         "out": cli.out,
         "episodes": total,
