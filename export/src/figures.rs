@@ -1,8 +1,8 @@
 //! Dataset figures: histograms of episodes' geodesic distances (like the
 //! paper's supplementary Fig. 1) and of their goal categories (Fig. 2).
 
-use landmarks::font;
 use image::{Rgb, RgbImage};
+use landmarks::font;
 
 /// Vertical bars with labels under them and counts above.
 pub fn bars(title: &str, labels: &[String], counts: &[usize]) -> RgbImage {
@@ -22,9 +22,23 @@ pub fn bars(title: &str, labels: &[String], counts: &[usize]) -> RgbImage {
                 img.put_pixel(x, y, Rgb([70, 110, 180]));
             }
         }
-        font::draw(&mut img, x0 as i64, (top + plot_h - bh - 9) as i64, &n.to_string(), 1, [0, 0, 0]);
+        font::draw(
+            &mut img,
+            x0 as i64,
+            (top + plot_h - bh - 9) as i64,
+            &n.to_string(),
+            1,
+            [0, 0, 0],
+        );
         for (j, ch) in label.chars().enumerate() {
-            font::draw(&mut img, (x0 + 10) as i64, (top + plot_h + 6 + j as u32 * 9) as i64, &ch.to_string(), 1, [0, 0, 0]);
+            font::draw(
+                &mut img,
+                (x0 + 10) as i64,
+                (top + plot_h + 6 + j as u32 * 9) as i64,
+                &ch.to_string(),
+                1,
+                [0, 0, 0],
+            );
         }
     }
     img
@@ -32,7 +46,12 @@ pub fn bars(title: &str, labels: &[String], counts: &[usize]) -> RgbImage {
 
 /// Geodesic distances in 1 m bins from 0 to the largest.
 pub fn geodesic_histogram(distances: &[f64]) -> RgbImage {
-    let top = distances.iter().cloned().fold(0.0, f64::max).ceil().max(1.0) as usize;
+    let top = distances
+        .iter()
+        .cloned()
+        .fold(0.0, f64::max)
+        .ceil()
+        .max(1.0) as usize;
     let mut counts = vec![0usize; top];
     for &d in distances {
         counts[(d.floor() as usize).min(top - 1)] += 1;

@@ -115,8 +115,18 @@ fn quat_axes(q: [f64; 4]) -> [[f64; 3]; 3] {
     ]
 }
 
+/// What `goal_objects` passed over.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Skipped {
+    /// Objects of categories outside the 21.
+    pub other_categories: usize,
+    /// Objects without box sizes (nothing to look at).
+    pub without_box: usize,
+}
+
 /// Objects of the 21 categories with boxes from an objects.json value.
-pub fn goal_objects(v: &Value) -> Result<Vec<GoalObject>, String> {
+pub fn goal_objects(v: &Value) -> Result<(Vec<GoalObject>, Skipped), String> {
+    let mut skipped = Skipped::default();
     let cats: Vec<&str> = scene::vocab::OBJECTNAV_CATEGORIES
         .iter()
         .map(|(c, _)| *c)
@@ -140,6 +150,7 @@ pub fn goal_objects(v: &Value) -> Result<Vec<GoalObject>, String> {
         let center = num3(&o["obb"]["center"]).ok_or(format!("object {id}: no `obb.center`"))?;
         let Some(half) = num3(&o["obb"]["half_extents"]) else {
             // Without a box there is nothing to look at (AI2-THOR imports).
+            skipped.without_box += 1;
             continue;
         };
         let q = &o["obb"]["rotation_xyzw"];
@@ -160,7 +171,7 @@ pub fn goal_objects(v: &Value) -> Result<Vec<GoalObject>, String> {
             axes: quat_axes(q),
         });
     }
-    Ok(out)
+    Ok((out, skipped))
 }
 
 impl GoalObject {
@@ -364,6 +375,7 @@ pub struct SceneReport {
     pub episodes: usize,
     /// Episodes asked for that no start could satisfy.
     pub unfilled: usize,
+    pub skipped: Skipped,
 }
 
 /// Episodes for one scene.
@@ -475,6 +487,7 @@ pub struct SceneInput {
     pub glb_name: String,
     pub mesh: scene::Mesh,
     pub objects: Vec<GoalObject>,
+    pub skipped: Skipped,
     pub landmarks: Option<Landmarks>,
 }
 
@@ -495,7 +508,7 @@ pub fn read_scene(folder: &Path) -> Result<SceneInput, ExportError> {
     })?;
     let v: Value =
         serde_json::from_slice(&text).map_err(|e| err(&obj_path, format!("not JSON: {e}")))?;
-    let objects = goal_objects(&v).map_err(|m| err(&obj_path, m))?;
+    let (objects, skipped) = goal_objects(&v).map_err(|m| err(&obj_path, m))?;
     let lm = folder.join(landmarks::file::FILE_NAME);
     let landmarks = if lm.exists() {
         Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.to_string()))?)
@@ -515,6 +528,7 @@ pub fn read_scene(folder: &Path) -> Result<SceneInput, ExportError> {
             .unwrap_or_default(),
         mesh,
         objects,
+        skipped,
         landmarks,
     })
 }
@@ -546,6 +560,7 @@ pub fn scene_content(
         dropped_objects: input.objects.len() - goals.len(),
         episodes: eps.len(),
         unfilled,
+        skipped: input.skipped.clone(),
     };
     let scene_id = format!("{}/{}", input.name, input.glb_name);
     let content = habitat::content(

@@ -150,6 +150,9 @@ fn run(cli: Cli) -> Result<()> {
                 input.name
             );
         }
+        if input.landmarks.is_none() {
+            eprintln!("warning: {}: no landmarks.json (run `mklandmarks auto`): the content file's landmarks and the rooms of goals and starts stay empty", folder.display());
+        }
         bar.set_message(input.name.clone());
         let (content, report) = export::scene_content(&input, &params)?;
         habitat::check_content(&content)
@@ -169,10 +172,14 @@ fn run(cli: Cli) -> Result<()> {
         );
     }
     for r in &reports {
-        if r.unfilled > 0 || r.dropped_objects > 0 {
+        if r.unfilled > 0
+            || r.dropped_objects > 0
+            || r.skipped.other_categories > 0
+            || r.skipped.without_box > 0
+        {
             eprintln!(
-                "warning: {}: {} episodes not made, {} objects without view points",
-                r.scene, r.unfilled, r.dropped_objects
+                "warning: {}: {} episodes not made; objects: {} without view points, {} of other categories, {} without box sizes",
+                r.scene, r.unfilled, r.dropped_objects, r.skipped.other_categories, r.skipped.without_box
             );
         }
     }
@@ -199,18 +206,27 @@ fn run(cli: Cli) -> Result<()> {
         &cli.out.join(habitat::SCENE_DATASET_CONFIG),
         &habitat::scene_dataset_config(),
     )?;
-    let episodes = contents.iter().flat_map(|c| c.2["episodes"].as_array().into_iter().flatten());
+    let episodes = contents
+        .iter()
+        .flat_map(|c| c.2["episodes"].as_array().into_iter().flatten());
     let (mut geodesic, mut categories) = (Vec::new(), Vec::new());
     for e in episodes {
         geodesic.push(e["info"]["geodesic_distance"].as_f64().unwrap_or(0.0));
         categories.push(e["object_category"].as_str().unwrap_or("").to_string());
     }
     for (name, img) in [
-        ("geodesic_distances.png", export::figures::geodesic_histogram(&geodesic)),
-        ("goal_categories.png", export::figures::category_histogram(&categories)),
+        (
+            "geodesic_distances.png",
+            export::figures::geodesic_histogram(&geodesic),
+        ),
+        (
+            "goal_categories.png",
+            export::figures::category_histogram(&categories),
+        ),
     ] {
         let path = cli.out.join(name);
-        scene::output::write_atomic(&path, &export::figures::png(&img)).with_context(|| format!("{}", path.display()))?;
+        scene::output::write_atomic(&path, &export::figures::png(&img))
+            .with_context(|| format!("{}", path.display()))?;
     }
     let summary = serde_json::json!({
         "out": cli.out,
