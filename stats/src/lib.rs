@@ -187,6 +187,19 @@ pub fn to_json(c: &Collected) -> serde_json::Value {
             }
         }
     }
+    // The presence variant as shares: rooms of a type holding the category.
+    let share: Vec<Vec<f64>> = c
+        .stats
+        .presence
+        .iter()
+        .zip(&c.stats.rooms)
+        .map(|(row, &n)| {
+            row.iter()
+                .map(|&p| if n > 0.0 { round(p / n) } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    v["presence_share"] = serde_json::json!(share);
     v["mpcat40"] = serde_json::json!(scene::vocab::OBJECTNAV_CATEGORIES
         .iter()
         .map(|(_, m)| m)

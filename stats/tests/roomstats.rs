@@ -184,6 +184,20 @@ fn cli_writes_json_png_csv_and_rejects_bad_input() {
     assert_eq!(back.scenes, 2);
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(v["mpcat40"][0], 3);
+    // Both bathrooms hold a sink; one of two holds a toilet.
+    let t = back
+        .room_types
+        .iter()
+        .position(|x| x == "bathroom")
+        .unwrap();
+    assert_eq!(
+        v["presence_share"][t][back.categories.iter().position(|x| x == "sink").unwrap()],
+        1.0
+    );
+    assert_eq!(
+        v["presence_share"][t][back.categories.iter().position(|x| x == "toilet").unwrap()],
+        0.5
+    );
     let png = image::open(out.with_extension("png")).unwrap();
     assert!(png.width() > 600);
     let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
