@@ -87,8 +87,9 @@ struct Marcher {
     order: Order,
     /// Padded width.
     stride: usize,
-    /// Tentative or final distance per padded cell.
-    dist: Vec<f64>,
+    /// Tentative or final distance per padded cell (f32: half the memory
+    /// traffic; metres to 1e-7 relative, far below the march's error).
+    dist: Vec<f32>,
     /// The distance where frozen, +∞ elsewhere: the update reads only this.
     frozen: Vec<f32>,
     state: Vec<State>,
@@ -149,7 +150,7 @@ impl Marcher {
             grid,
             order,
             stride,
-            dist: vec![f64::INFINITY; padded],
+            dist: vec![f32::INFINITY; padded],
             frozen: vec![f32::INFINITY; padded],
             state,
             heap: Queue::new(),
@@ -162,7 +163,7 @@ impl Marcher {
     }
 
     fn freeze(&mut self, p: usize, d: f64) {
-        self.dist[p] = d;
+        self.dist[p] = d as f32;
         self.frozen[p] = d as f32;
         self.state[p] = State::Frozen;
     }
@@ -220,10 +221,11 @@ impl Marcher {
                 continue;
             }
             let u = self.update(n);
+            let u = u as f32;
             if u < self.dist[n] {
                 self.dist[n] = u;
                 self.state[n] = State::Trial;
-                self.heap.push(u, n as u32);
+                self.heap.push(u as f64, n as u32);
             }
         }
     }
@@ -236,17 +238,21 @@ impl Marcher {
         while let Some((key, cell)) = self.heap.pop() {
             let i = cell as usize;
             // A cell's latest entry carries its current distance.
-            if self.state[i] != State::Trial || Queue::key(self.dist[i]) != key {
+            if self.state[i] != State::Trial || Queue::key(self.dist[i] as f64) != key {
                 continue; // frozen already, or a stale entry
             }
             self.state[i] = State::Frozen;
-            self.frozen[i] = self.dist[i] as f32;
+            self.frozen[i] = self.dist[i];
             self.push_neighbours(i);
         }
         let mut out = Vec::with_capacity(self.grid.len());
         for y in 0..self.grid.height {
             let row = (y + PAD) * self.stride + PAD;
-            out.extend_from_slice(&self.dist[row..row + self.grid.width]);
+            out.extend(
+                self.dist[row..row + self.grid.width]
+                    .iter()
+                    .map(|&d| d as f64),
+            );
         }
         out
     }
@@ -280,7 +286,7 @@ pub fn distance_from_points(
                 let q = grid.centre(n);
                 let d = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
                 let pn = m.padded(n);
-                if d < m.dist[pn] {
+                if (d as f32) < m.dist[pn] {
                     m.freeze(pn, d);
                     seeds.push(pn);
                 }
@@ -301,19 +307,17 @@ pub fn distance_from_level_set(grid: Grid, free: &[bool], phi: &[f64], order: Or
     assert_eq!(phi.len(), grid.len(), "phi covers the grid");
     let mut m = Marcher::new(grid, free, order);
     let mut seeds = Vec::new();
-    for i in 0..grid.len() {
-        if free[i] && phi[i] == 0.0 {
-            let p = m.padded(i);
-            m.freeze(p, 0.0);
-            seeds.push((i, p));
-        }
-    }
     let (w, h) = (grid.width, grid.height);
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
             let p = (y + PAD) * m.stride + x + PAD;
-            if !free[i] || m.state[p] == State::Frozen {
+            if !free[i] {
+                continue;
+            }
+            if phi[i] == 0.0 {
+                m.freeze(p, 0.0);
+                seeds.push((i, p));
                 continue;
             }
             // Distance to the zero crossing towards each neighbour whose
@@ -351,7 +355,7 @@ pub fn distance_from_level_set(grid: Grid, free: &[bool], phi: &[f64], order: Or
             } else if phi[i] < 0.0 {
                 // The negative side is not marched.
                 m.state[p] = State::Blocked;
-                m.dist[p] = f64::NEG_INFINITY;
+                m.dist[p] = f32::NEG_INFINITY;
             }
         }
     }
