@@ -6,10 +6,13 @@
 //! heights of the walkable ones (facing up, slope ≤ the agent's). A walkable
 //! height `h` is free when no surface lies between `h + max_climb` and
 //! `h + height`; free heights within `max_climb` of each other in one column
-//! are one floor (the highest). Levels are the heights holding most floor
-//! area; each level gets a height field, cells joined where their heights
+//! are one floor (the highest). Levels are heights with enough free floor
+//! under a ceiling, a storey apart (furniture tops and roofs are none);
+//! each level gets a height field, with unseen floor under a ceiling filled
+//! in small patches (`fill_floor_holes`), cells joined where their heights
 //! differ by at most `max_climb`, eroded by the agent's radius, and split
-//! into islands (4-connected components).
+//! into islands (4-connected components). Each level also keeps its room
+//! space (floor with no wall in the wall band) for room segmentation.
 //!
 //! Exact clipping gives the column intervals directly, so no ray casting is
 //! needed here; it also sees walls of zero plan area (a ray grid would slip
