@@ -387,14 +387,7 @@ fn fill_floor_holes(
         let mut ring_floor = Vec::new();
         let mut ring_other = 0usize;
         for &i in cells {
-            let (x, y) = (i % width, i / width);
-            let around = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < width).then(|| i + 1),
-                (y > 0).then(|| i - width),
-                (y + 1 < height).then(|| i + width),
-            ];
-            for j in around.into_iter().flatten() {
+            for j in neighbours(width, height, i) {
                 if label[j] == id as u32 {
                     continue;
                 }
@@ -421,6 +414,19 @@ fn fill_floor_holes(
     }
     let unseen_inside = (0..n).map(|i| unseen[i] && !filled[i]).collect();
     (out, filled, unseen_inside)
+}
+
+/// The 4-neighbours of cell `i` inside a `width` × `height` grid.
+pub(crate) fn neighbours(width: usize, height: usize, i: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % width, i / width);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < width).then(|| i + 1),
+        (y > 0).then(|| i - width),
+        (y + 1 < height).then(|| i + width),
+    ]
+    .into_iter()
+    .flatten()
 }
 
 /// Exact squared Euclidean distance transform (Felzenszwalb–Huttenlocher)
@@ -516,24 +522,11 @@ pub fn components(
         let mut n = 0;
         while let Some(i) = stack.pop() {
             n += 1;
-            let (x, y) = (i % width, i / width);
-            let mut visit = |j: usize| {
+            for j in neighbours(width, height, i) {
                 if mask[j] && label[j] == u32::MAX && joined(i, j) {
                     label[j] = id;
                     stack.push(j);
                 }
-            };
-            if x > 0 {
-                visit(i - 1);
-            }
-            if x + 1 < width {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - width);
-            }
-            if y + 1 < height {
-                visit(i + width);
             }
         }
         sizes.push(n);
@@ -710,32 +703,13 @@ pub fn build(mesh: &Mesh, agent: &Agent, params: &NavParams) -> Result<NavGrid, 
         let climb = agent.max_climb as f32;
         // Erosion sources: no floor here, or a drop of more than a step to
         // a neighbour (the lower side: the agent's body meets the rise).
-        let mut blocked: Vec<bool> = floor.iter().map(|h| h.is_nan()).collect();
-        for y in 0..height {
-            for x in 0..width {
-                let i = y * width + x;
-                if floor[i].is_nan() {
-                    continue;
-                }
-                let mut nb = |j: usize| {
-                    if !floor[j].is_nan() && floor[j] - floor[i] > climb {
-                        blocked[i] = true;
-                    }
-                };
-                if x > 0 {
-                    nb(i - 1);
-                }
-                if x + 1 < width {
-                    nb(i + 1);
-                }
-                if y > 0 {
-                    nb(i - width);
-                }
-                if y + 1 < height {
-                    nb(i + width);
-                }
-            }
-        }
+        let blocked: Vec<bool> = (0..width * height)
+            .map(|i| {
+                floor[i].is_nan()
+                    || neighbours(width, height, i)
+                        .any(|j| !floor[j].is_nan() && floor[j] - floor[i] > climb)
+            })
+            .collect();
         let dist = distance_transform(width, height, &blocked);
         let r_cells = agent.radius / cell;
         let navigable: Vec<bool> = (0..width * height)

@@ -7,7 +7,7 @@
 //! wide, are one room after all; tiny regions join the neighbour they share
 //! most border with.
 
-use crate::nav::{components, distance_transform};
+use crate::nav::{components, distance_transform, neighbours};
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 
@@ -220,18 +220,6 @@ pub fn segment(
         *l = *renumber.entry(*l).or_insert(next);
     }
     (label, renumber.len())
-}
-
-fn neighbours(width: usize, height: usize, i: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (i % width, i / width);
-    [
-        (x > 0).then(|| i - 1),
-        (x + 1 < width).then(|| i + 1),
-        (y > 0).then(|| i - width),
-        (y + 1 < height).then(|| i + width),
-    ]
-    .into_iter()
-    .flatten()
 }
 
 /// The outer boundary of the cells labelled `l`, as grid-corner
