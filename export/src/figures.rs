@@ -69,16 +69,3 @@ pub fn category_histogram(categories: &[String]) -> RgbImage {
     let counts: Vec<usize> = n.values().copied().collect();
     bars("GOAL CATEGORIES", &labels, &counts)
 }
-
-pub fn png(img: &RgbImage) -> Vec<u8> {
-    let mut out = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut out),
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgb8,
-    )
-    .expect("PNG into memory");
-    out
-}

@@ -107,6 +107,8 @@ pub fn render(result: &AutoResult, rooms: &[Room]) -> RgbImage {
     img
 }
 
+/// A picture as PNG bytes (landmarks.png, and the pictures of `roomstats`
+/// and `mkepisodes`).
 pub fn png_bytes(img: &RgbImage) -> Vec<u8> {
     let mut out = Vec::new();
     image::codecs::png::PngEncoder::new(&mut out)

@@ -225,7 +225,7 @@ fn run(cli: Cli) -> Result<()> {
         ),
     ] {
         let path = cli.out.join(name);
-        scene::output::write_atomic(&path, &export::figures::png(&img))
+        scene::output::write_atomic(&path, &landmarks::render::png_bytes(&img))
             .with_context(|| format!("{}", path.display()))?;
     }
     let summary = serde_json::json!({

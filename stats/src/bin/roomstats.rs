@@ -66,16 +66,7 @@ fn run(cli: Cli) -> Result<()> {
     let csv = cli.out.with_extension("csv");
     scene::output::write_json(&cli.out, &stats::to_json(&collected))
         .with_context(|| format!("{}", cli.out.display()))?;
-    let mut bytes = Vec::new();
-    let img = stats::heat_map(&collected.stats);
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut bytes),
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgb8,
-    )
-    .context("encoding the heat map")?;
+    let bytes = landmarks::render::png_bytes(&stats::heat_map(&collected.stats));
     scene::output::write_atomic(&png, &bytes).with_context(|| format!("{}", png.display()))?;
     scene::output::write_atomic(&csv, stats::to_csv(&collected.stats).as_bytes())
         .with_context(|| format!("{}", csv.display()))?;
