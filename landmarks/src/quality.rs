@@ -82,7 +82,7 @@ pub fn evaluate(result: &AutoResult, rooms: &[Room], truth: &[TruthRoom]) -> Qua
     // Cells touching a wall cell are left out: the truth polygons run along
     // wall centre lines, and a wall's inside (between its faces) reads as
     // room space in a truth mesh whose floor runs under the walls.
-    let near_wall = |i: usize| {
+    let touches_wall = |i: usize| {
         let (x, y) = ((i % nav.width) as isize, (i / nav.width) as isize);
         (-1..=1).any(|dy| {
             (-1..=1).any(|dx| {
@@ -95,9 +95,10 @@ pub fn evaluate(result: &AutoResult, rooms: &[Room], truth: &[TruthRoom]) -> Qua
             })
         })
     };
+    let near_wall: Vec<bool> = (0..n).map(touches_wall).collect();
     let truth_label: Vec<Option<usize>> = (0..n)
         .map(|i| {
-            if !level.room_space[i] || near_wall(i) {
+            if !level.room_space[i] || near_wall[i] {
                 return None;
             }
             let c = nav.centre(i);
@@ -114,7 +115,7 @@ pub fn evaluate(result: &AutoResult, rooms: &[Room], truth: &[TruthRoom]) -> Qua
         if let Some(t) = truth_label[i] {
             truth_size[t] += 1;
         }
-        if label[i] == u32::MAX || near_wall(i) {
+        if label[i] == u32::MAX || near_wall[i] {
             continue;
         }
         let s = (label[i] - first) as usize;
