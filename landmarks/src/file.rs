@@ -257,12 +257,8 @@ impl Landmarks {
     }
 
     fn level_of(&self, y: f64) -> usize {
-        self.levels
-            .iter()
-            .rev()
-            .find(|l| l.height <= y + 0.5)
-            .or(self.levels.first())
-            .map(|l| l.index)
+        crate::nav::level_for(self.levels.iter().map(|l| l.height), y)
+            .map(|k| self.levels[k].index)
             .unwrap_or(0)
     }
 

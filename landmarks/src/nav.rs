@@ -164,12 +164,27 @@ impl NavGrid {
 
     /// The level whose floor is closest below `y` (+ a step).
     pub fn level_at(&self, y: f64) -> Option<&Level> {
-        self.levels
-            .iter()
-            .rev()
-            .find(|l| l.height <= y + 0.5)
-            .or(self.levels.first())
+        level_for(self.levels.iter().map(|l| l.height), y).map(|k| &self.levels[k])
     }
+}
+
+/// Of levels at `heights` (ascending), the one holding height `y`: the
+/// highest whose floor is at most half a metre above `y`, else the lowest.
+pub fn level_for(
+    heights: impl DoubleEndedIterator<Item = f64> + ExactSizeIterator,
+    y: f64,
+) -> Option<usize> {
+    let n = heights.len();
+    if n == 0 {
+        return None;
+    }
+    Some(
+        heights
+            .rev()
+            .position(|h| h <= y + 0.5)
+            .map(|k| n - 1 - k)
+            .unwrap_or(0),
+    )
 }
 
 /// Column record: a piece of one triangle inside one cell's column.
