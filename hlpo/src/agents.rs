@@ -1,0 +1,234 @@
+//! Agents that need no learning: the simulator's own acceptance pair
+//! (`oracle`, `random`). Every agent answers one action per step from the
+//! environment's observation; privileged agents (the oracle) may also read
+//! the environment itself, as habitat's `ShortestPathFollower` reads the
+//! simulator.
+
+use crate::sensors::{Observation, SensorSuite};
+use crate::sim::{wrap, Action, Env};
+
+pub trait Agent: Send {
+    fn name(&self) -> &str;
+    /// The sensors this agent reads (the simulator renders only these).
+    fn sensors(&self) -> SensorSuite {
+        SensorSuite::default()
+    }
+    fn act(&mut self, env: &Env, obs: &Observation) -> Action;
+}
+
+/// Follows the geodesic field to the nearest view point: of the headings
+/// reachable by turning, the one whose forward step lowers the distance
+/// most (fewest turns on ties). Where no single step gets closer (a
+/// doorway the 30° headings do not line up with), a small A* search over
+/// the agent's own moves finds a sequence that does, and the oracle plays
+/// it out. Every move lowers the distance, so it cannot cycle; it stops
+/// within the success distance, or when no search gets closer.
+#[derive(Default)]
+pub struct Oracle {
+    plan: std::collections::VecDeque<Action>,
+}
+
+impl Agent for Oracle {
+    fn name(&self) -> &str {
+        "oracle"
+    }
+    fn act(&mut self, env: &Env, _obs: &Observation) -> Action {
+        if env.distance < env.config.success_distance {
+            return Action::Stop;
+        }
+        if let Some(a) = self.plan.pop_front() {
+            return a;
+        }
+        let turn = env.config.turn_deg.to_radians();
+        let headings = (std::f64::consts::TAU / turn).round().max(1.0) as i64;
+        let mut best: Option<(f64, i64)> = None;
+        for k in -(headings / 2)..=(headings / 2) {
+            let yaw = wrap(env.yaw + k as f64 * turn);
+            let Some(to) = env.forward_from(env.position, yaw) else {
+                continue;
+            };
+            let d = goal_score(env, to);
+            let better = match best {
+                None => true,
+                Some((bd, bk)) => d < bd - 1e-9 || (d < bd + 1e-9 && k.abs() < bk.abs()),
+            };
+            if better {
+                best = Some((d, k));
+            }
+        }
+        match best {
+            Some((d, k)) if d < env.distance - 1e-6 => match k.signum() {
+                0 => Action::MoveForward,
+                1 => Action::TurnLeft,
+                _ => Action::TurnRight,
+            },
+            _ => {
+                self.plan = search(env, turn).into();
+                self.plan.pop_front().unwrap_or(Action::Stop)
+            }
+        }
+    }
+}
+
+/// Distance to the goal, with every point already within the success
+/// distance equally good (so the fewest turns win there).
+fn goal_score(env: &Env, at: [f64; 3]) -> f64 {
+    let d = env.goal.at(&env.scene, at);
+    if d < env.config.success_distance {
+        0.0
+    } else {
+        d
+    }
+}
+
+/// States the oracle's search may expand before giving up.
+const SEARCH_LIMIT: usize = 50_000;
+/// How much closer (m) the searched sequence must end.
+const SEARCH_GAIN: f64 = 0.5;
+
+/// A* over (position, heading) with the agent's own moves (forward costs
+/// its length, a turn a millimetre) and the geodesic distance as the
+/// heuristic, to the first state `SEARCH_GAIN` closer to the goal (or
+/// within the success distance). Empty when none is found.
+fn search(env: &Env, turn: f64) -> Vec<Action> {
+    use std::cmp::Reverse;
+    use std::collections::{BinaryHeap, HashMap};
+    #[derive(Clone, Copy)]
+    struct Node {
+        at: [f64; 3],
+        yaw: f64,
+        parent: usize,
+        action: Action,
+        g: f64,
+    }
+    let target = (env.distance - SEARCH_GAIN).max(env.config.success_distance);
+    let key = |p: [f64; 3], yaw: f64| {
+        (
+            (p[0] * 100.0).round() as i64,
+            (p[2] * 100.0).round() as i64,
+            (wrap(yaw) / turn).round() as i64,
+        )
+    };
+    let h = |p: [f64; 3]| (env.goal.at(&env.scene, p) - target).max(0.0);
+    let mut nodes = vec![Node {
+        at: env.position,
+        yaw: env.yaw,
+        parent: usize::MAX,
+        action: Action::Stop,
+        g: 0.0,
+    }];
+    let mut best_g: HashMap<(i64, i64, i64), f64> = HashMap::new();
+    best_g.insert(key(env.position, env.yaw), 0.0);
+    let mut open = BinaryHeap::new();
+    // Ordered by f, then by insertion (deterministic).
+    open.push(Reverse((OrdF64(h(env.position)), 0usize)));
+    while let Some(Reverse((_, i))) = open.pop() {
+        let n = nodes[i];
+        if env.goal.at(&env.scene, n.at) < target + 1e-9 {
+            let mut actions = Vec::new();
+            let mut k = i;
+            while nodes[k].parent != usize::MAX {
+                actions.push(nodes[k].action);
+                k = nodes[k].parent;
+            }
+            actions.reverse();
+            return actions;
+        }
+        if nodes.len() > SEARCH_LIMIT {
+            break;
+        }
+        let mut next = vec![
+            (Action::TurnLeft, n.at, wrap(n.yaw + turn), 1e-3),
+            (Action::TurnRight, n.at, wrap(n.yaw - turn), 1e-3),
+        ];
+        if let Some(to) = env.forward_from(n.at, n.yaw) {
+            next.push((Action::MoveForward, to, n.yaw, env.config.forward_step));
+        }
+        for (action, at, yaw, cost) in next {
+            let g = n.g + cost;
+            let k = key(at, yaw);
+            if best_g.get(&k).is_some_and(|&b| b <= g + 1e-12) {
+                continue;
+            }
+            best_g.insert(k, g);
+            nodes.push(Node {
+                at,
+                yaw,
+                parent: i,
+                action,
+                g,
+            });
+            open.push(Reverse((OrdF64(g + h(at)), nodes.len() - 1)));
+        }
+    }
+    Vec::new()
+}
+
+/// A total order on f64 for the search's heap.
+#[derive(Clone, Copy)]
+struct OrdF64(f64);
+impl PartialEq for OrdF64 {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o).is_eq()
+    }
+}
+impl Eq for OrdF64 {}
+impl PartialOrd for OrdF64 {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for OrdF64 {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+/// Uniformly random actions among stop, forward, left and right, seeded
+/// per episode.
+pub struct Random {
+    state: u64,
+}
+
+impl Random {
+    pub fn new(seed: u64, episode: &str) -> Random {
+        let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
+        for b in episode.bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
+        }
+        Random { state: h }
+    }
+    fn next(&mut self) -> u64 {
+        // SplitMix64.
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+}
+
+impl Agent for Random {
+    fn name(&self) -> &str {
+        "random"
+    }
+    fn act(&mut self, _env: &Env, _obs: &Observation) -> Action {
+        match self.next() % 4 {
+            0 => Action::Stop,
+            1 => Action::MoveForward,
+            2 => Action::TurnLeft,
+            _ => Action::TurnRight,
+        }
+    }
+}
+
+/// The agents `hlpo eval --agent` knows.
+pub const AGENTS: &[&str] = &["oracle", "random"];
+
+pub fn make(name: &str, seed: u64, episode: &str) -> Option<Box<dyn Agent>> {
+    match name {
+        "oracle" => Some(Box::new(Oracle::default())),
+        "random" => Some(Box::new(Random::new(seed, episode))),
+        _ => None,
+    }
+}

@@ -1,0 +1,195 @@
+//! `hlpo`: evaluate agents on ObjectNav-v1 datasets in the embedded
+//! simulator.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use hlpo::eval::{self, RecordOptions};
+use hlpo::sim::{SimConfig, SuccessRule};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "hlpo",
+    version,
+    about = "ObjectNav simulation, agents and evaluation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run agents on a dataset split and report habitat-lab's measures.
+    Eval(EvalArgs),
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Dataset folder (ObjectNav-v1: `{split}/{split}.json.gz`).
+    #[arg(long)]
+    dataset: PathBuf,
+    #[arg(long)]
+    split: String,
+    /// Where `scene_id`s are looked up (habitat's `scenes_dir`); default:
+    /// the dataset folder's parent.
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    /// Agent name(s), comma-separated: oracle, random.
+    #[arg(long)]
+    agent: String,
+    /// The first N episodes of the split (all by default).
+    #[arg(long)]
+    episodes: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// One MCAP recording and one top-down picture per episode here
+    /// (`DIR/<agent>/episode_<scene>_<id>.{mcap,png}`).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// How many episodes (the first ones) `--record` records.
+    #[arg(long, default_value_t = 20)]
+    record_episodes: usize,
+    /// Per-episode rows (`episodes_<agent>.jsonl`) and the summary here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// habitat (stop within --success-distance of a view point) or paper
+    /// (stop within 1 m of a visible object of the category).
+    #[arg(long, default_value = "habitat")]
+    success: String,
+    #[arg(long, default_value_t = 0.1)]
+    success_distance: f64,
+    #[arg(long, default_value_t = 500)]
+    max_steps: usize,
+    /// The agent model: a URDF (default: habitat's ObjectNav agent).
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Eval(a) => eval_cmd(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn eval_cmd(a: EvalArgs) -> Result<()> {
+    let agent_model = match &a.urdf {
+        Some(p) => landmarks::agent::Agent::from_urdf(p, None)?,
+        None => landmarks::agent::Agent::default(),
+    };
+    let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
+    for n in &names {
+        if hlpo::agents::make(n, 0, "").is_none() {
+            bail!(
+                "--agent: unknown agent `{n}` (known: {})",
+                hlpo::agents::AGENTS.join(", ")
+            );
+        }
+    }
+    let rule = match a.success.as_str() {
+        "habitat" => SuccessRule::Habitat,
+        "paper" => SuccessRule::Paper { radius: 1.0 },
+        other => bail!("--success: `{other}` is neither habitat nor paper"),
+    };
+    if !(a.success_distance.is_finite() && a.success_distance > 0.0) || a.max_steps == 0 {
+        bail!("--success-distance must be > 0 and --max-steps ≥ 1");
+    }
+    let config = SimConfig {
+        success_rule: rule,
+        success_distance: a.success_distance,
+        max_steps: a.max_steps,
+        ..Default::default()
+    };
+    let ds = hlpo::dataset::Dataset::read(&a.dataset, &a.split)?;
+    let scenes_dir = match &a.scenes {
+        Some(d) => d.clone(),
+        None => a
+            .dataset
+            .canonicalize()
+            .with_context(|| format!("{}: cannot open", a.dataset.display()))?
+            .parent()
+            .map(|p| p.to_owned())
+            .unwrap_or_else(|| PathBuf::from(".")),
+    };
+    let prepared = eval::prepare(&ds, &scenes_dir, &agent_model, a.episodes)?;
+    let mut summaries = Vec::new();
+    for name in &names {
+        let record = RecordOptions {
+            mcap: a.record.as_ref().map(|d| d.join(name)),
+            pictures: a.record.as_ref().map(|d| d.join(name)),
+            episodes: a.record_episodes,
+        };
+        if let Some(d) = &record.mcap {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create", d.display()))?;
+        }
+        let bar = if std::io::stderr().is_terminal() {
+            ProgressBar::new(prepared.tasks.len() as u64)
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix} {bar:30} {pos}/{len} episodes {per_sec} ETA {eta}",
+            )
+            .expect("template"),
+        );
+        bar.set_prefix(name.clone());
+        let results = eval::run(&prepared.tasks, &config, name, a.seed, &record, &|| {
+            bar.inc(1)
+        })?;
+        bar.finish_and_clear();
+        let summary = eval::summarise(name, &results, &prepared.skipped);
+        if let Some(out) = &a.out {
+            std::fs::create_dir_all(out)
+                .with_context(|| format!("{}: cannot create", out.display()))?;
+            let mut rows = String::new();
+            for r in &results {
+                rows += &serde_json::to_string(r)?;
+                rows.push('\n');
+            }
+            scene::output::write_atomic(
+                &out.join(format!("episodes_{name}.jsonl")),
+                rows.as_bytes(),
+            )?;
+        }
+        summaries.push(summary);
+    }
+    if let Some(out) = &a.out {
+        scene::output::write_json(
+            &out.join("summary.json"),
+            &serde_json::to_value(&summaries)?,
+        )?;
+    }
+    if a.json {
+        if summaries.len() == 1 {
+            println!("{}", serde_json::to_string(&summaries[0])?);
+        } else {
+            println!("{}", serde_json::to_string(&summaries)?);
+        }
+    } else {
+        for s in &summaries {
+            eprintln!(
+                "{}: {} episodes, success {:.3}, SPL {:.3}, SoftSPL {:.3}, distance to goal {:.2} m, {:.1} steps, {:.1} collisions",
+                s.agent, s.episodes, s.success, s.spl, s.soft_spl, s.distance_to_goal, s.steps, s.collisions
+            );
+        }
+        for (why, n) in &prepared.skipped {
+            eprintln!("skipped {n} episodes: {why}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,12 @@
+//! `hlpo`: the embedded ObjectNav simulator (scenes, agent, sensors,
+//! habitat-lab's measures, recordings), its agents and the evaluator.
+
+pub mod agents;
+pub mod dataset;
+pub mod eval;
+pub mod picture;
+pub mod raycast;
+pub mod record;
+pub mod scene;
+pub mod sensors;
+pub mod sim;
