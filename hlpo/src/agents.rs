@@ -14,18 +14,116 @@ pub trait Agent: Send {
         SensorSuite::default()
     }
     fn act(&mut self, env: &Env, obs: &Observation) -> Action;
+    /// Decisions taken since the last call (logged and recorded).
+    fn decisions(&mut self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
-/// Follows the geodesic field to the nearest view point: of the headings
-/// reachable by turning, the one whose forward step lowers the distance
-/// most (fewest turns on ties). Where no single step gets closer (a
-/// doorway the 30° headings do not line up with), a small A* search over
-/// the agent's own moves finds a sequence that does, and the oracle plays
-/// it out. Every move lowers the distance, so it cannot cycle; it stops
-/// within the success distance, or when no search gets closer.
+/// What agents may be given besides their observations.
+#[derive(Clone, Default)]
+pub struct AgentContext {
+    /// The object-to-room statistic (`room_stats.json`) for the global
+    /// policy.
+    pub room_stats: Option<std::sync::Arc<landmarks::room_stats::RoomStats>>,
+}
+
+/// What the motion planner needs: the agent's own forward-step model on a
+/// known map, and a distance to the target over it.
+pub trait Terrain {
+    /// Where a forward step from `p` facing `yaw` ends, `None` if blocked.
+    fn forward_from(&self, p: [f64; 3], yaw: f64) -> Option<[f64; 3]>;
+    /// Distance (m) from `p` to the target.
+    fn distance(&self, p: [f64; 3]) -> f64;
+}
+
+/// The environment's own map and its goal field: the oracle's terrain.
+struct GoalTerrain<'a>(&'a Env);
+
+impl Terrain for GoalTerrain<'_> {
+    fn forward_from(&self, p: [f64; 3], yaw: f64) -> Option<[f64; 3]> {
+        self.0.forward_from(p, yaw)
+    }
+    fn distance(&self, p: [f64; 3]) -> f64 {
+        self.0.goal.at(&self.0.scene, p)
+    }
+}
+
+/// Moves down a terrain's distance with habitat's discrete actions: of the
+/// headings reachable by turning, the one whose forward step lowers the
+/// distance most (fewest turns on ties). Where no single step gets closer
+/// (a doorway the 30° headings do not line up with), a small A* search
+/// over the same moves finds a sequence that does, played out in full.
+/// Every move lowers the distance, so it cannot cycle.
+#[derive(Default)]
+pub struct Follower {
+    plan: std::collections::VecDeque<Action>,
+}
+
+impl Follower {
+    pub fn reset(&mut self) {
+        self.plan.clear();
+    }
+
+    /// The next action towards distance `arrive` from `(at, yaw)`; `None`
+    /// when arrived or when nothing gets closer.
+    pub fn step(
+        &mut self,
+        t: &dyn Terrain,
+        at: [f64; 3],
+        yaw: f64,
+        turn: f64,
+        arrive: f64,
+    ) -> Option<Action> {
+        let here = t.distance(at);
+        if here < arrive {
+            self.plan.clear();
+            return None;
+        }
+        if let Some(a) = self.plan.pop_front() {
+            return Some(a);
+        }
+        let score = |p: [f64; 3]| {
+            let d = t.distance(p);
+            if d < arrive {
+                0.0
+            } else {
+                d
+            }
+        };
+        let headings = (std::f64::consts::TAU / turn).round().max(1.0) as i64;
+        let mut best: Option<(f64, i64)> = None;
+        for k in -(headings / 2)..=(headings / 2) {
+            let y = wrap(yaw + k as f64 * turn);
+            let Some(to) = t.forward_from(at, y) else {
+                continue;
+            };
+            let d = score(to);
+            if best.is_none_or(|(bd, bk)| d < bd - 1e-9 || (d < bd + 1e-9 && k.abs() < bk.abs())) {
+                best = Some((d, k));
+            }
+        }
+        match best {
+            Some((d, k)) if d < here - 1e-6 => Some(match k.signum() {
+                0 => Action::MoveForward,
+                1 => Action::TurnLeft,
+                _ => Action::TurnRight,
+            }),
+            _ => {
+                self.plan = search(t, at, yaw, turn, arrive).into();
+                self.plan.pop_front()
+            }
+        }
+    }
+}
+
+/// Follows the geodesic field to the nearest view point (`Follower` on
+/// the environment's own map, as habitat's `ShortestPathFollower` reads
+/// the simulator); stops within the success distance, or when nothing
+/// gets closer.
 #[derive(Default)]
 pub struct Oracle {
-    plan: std::collections::VecDeque<Action>,
+    follower: Follower,
 }
 
 impl Agent for Oracle {
@@ -33,64 +131,29 @@ impl Agent for Oracle {
         "oracle"
     }
     fn act(&mut self, env: &Env, _obs: &Observation) -> Action {
-        if env.distance < env.config.success_distance {
-            return Action::Stop;
-        }
-        if let Some(a) = self.plan.pop_front() {
-            return a;
-        }
         let turn = env.config.turn_deg.to_radians();
-        let headings = (std::f64::consts::TAU / turn).round().max(1.0) as i64;
-        let mut best: Option<(f64, i64)> = None;
-        for k in -(headings / 2)..=(headings / 2) {
-            let yaw = wrap(env.yaw + k as f64 * turn);
-            let Some(to) = env.forward_from(env.position, yaw) else {
-                continue;
-            };
-            let d = goal_score(env, to);
-            let better = match best {
-                None => true,
-                Some((bd, bk)) => d < bd - 1e-9 || (d < bd + 1e-9 && k.abs() < bk.abs()),
-            };
-            if better {
-                best = Some((d, k));
-            }
-        }
-        match best {
-            Some((d, k)) if d < env.distance - 1e-6 => match k.signum() {
-                0 => Action::MoveForward,
-                1 => Action::TurnLeft,
-                _ => Action::TurnRight,
-            },
-            _ => {
-                self.plan = search(env, turn).into();
-                self.plan.pop_front().unwrap_or(Action::Stop)
-            }
-        }
+        self.follower
+            .step(
+                &GoalTerrain(env),
+                env.position,
+                env.yaw,
+                turn,
+                env.config.success_distance,
+            )
+            .unwrap_or(Action::Stop)
     }
 }
 
-/// Distance to the goal, with every point already within the success
-/// distance equally good (so the fewest turns win there).
-fn goal_score(env: &Env, at: [f64; 3]) -> f64 {
-    let d = env.goal.at(&env.scene, at);
-    if d < env.config.success_distance {
-        0.0
-    } else {
-        d
-    }
-}
-
-/// States the oracle's search may expand before giving up.
+/// States the search may expand before giving up.
 const SEARCH_LIMIT: usize = 50_000;
 /// How much closer (m) the searched sequence must end.
 const SEARCH_GAIN: f64 = 0.5;
 
 /// A* over (position, heading) with the agent's own moves (forward costs
-/// its length, a turn a millimetre) and the geodesic distance as the
-/// heuristic, to the first state `SEARCH_GAIN` closer to the goal (or
-/// within the success distance). Empty when none is found.
-fn search(env: &Env, turn: f64) -> Vec<Action> {
+/// its length, a turn a millimetre) and the distance as the heuristic, to
+/// the first state `SEARCH_GAIN` closer to the target (or within
+/// `arrive`). Empty when none is found.
+fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f64) -> Vec<Action> {
     use std::cmp::Reverse;
     use std::collections::{BinaryHeap, HashMap};
     #[derive(Clone, Copy)]
@@ -101,7 +164,7 @@ fn search(env: &Env, turn: f64) -> Vec<Action> {
         action: Action,
         g: f64,
     }
-    let target = (env.distance - SEARCH_GAIN).max(env.config.success_distance);
+    let target = (t.distance(start) - SEARCH_GAIN).max(arrive);
     let key = |p: [f64; 3], yaw: f64| {
         (
             (p[0] * 100.0).round() as i64,
@@ -109,22 +172,22 @@ fn search(env: &Env, turn: f64) -> Vec<Action> {
             (wrap(yaw) / turn).round() as i64,
         )
     };
-    let h = |p: [f64; 3]| (env.goal.at(&env.scene, p) - target).max(0.0);
+    let h = |p: [f64; 3]| (t.distance(p) - target).max(0.0);
     let mut nodes = vec![Node {
-        at: env.position,
-        yaw: env.yaw,
+        at: start,
+        yaw: start_yaw,
         parent: usize::MAX,
         action: Action::Stop,
         g: 0.0,
     }];
     let mut best_g: HashMap<(i64, i64, i64), f64> = HashMap::new();
-    best_g.insert(key(env.position, env.yaw), 0.0);
+    best_g.insert(key(start, start_yaw), 0.0);
     let mut open = BinaryHeap::new();
     // Ordered by f, then by insertion (deterministic).
-    open.push(Reverse((OrdF64(h(env.position)), 0usize)));
+    open.push(Reverse((OrdF64(h(start)), 0usize)));
     while let Some(Reverse((_, i))) = open.pop() {
         let n = nodes[i];
-        if env.goal.at(&env.scene, n.at) < target + 1e-9 {
+        if t.distance(n.at) < target + 1e-9 {
             let mut actions = Vec::new();
             let mut k = i;
             while nodes[k].parent != usize::MAX {
@@ -141,8 +204,9 @@ fn search(env: &Env, turn: f64) -> Vec<Action> {
             (Action::TurnLeft, n.at, wrap(n.yaw + turn), 1e-3),
             (Action::TurnRight, n.at, wrap(n.yaw - turn), 1e-3),
         ];
-        if let Some(to) = env.forward_from(n.at, n.yaw) {
-            next.push((Action::MoveForward, to, n.yaw, env.config.forward_step));
+        if let Some(to) = t.forward_from(n.at, n.yaw) {
+            let len = ((to[0] - n.at[0]).powi(2) + (to[2] - n.at[2]).powi(2)).sqrt();
+            next.push((Action::MoveForward, to, n.yaw, len));
         }
         for (action, at, yaw, cost) in next {
             let g = n.g + cost;
@@ -223,12 +287,17 @@ impl Agent for Random {
 }
 
 /// The agents `hlpo eval --agent` knows.
-pub const AGENTS: &[&str] = &["oracle", "random"];
+pub const AGENTS: &[&str] = &["oracle", "random", "hlpo-plan", "hlpo-map", "planning"];
 
-pub fn make(name: &str, seed: u64, episode: &str) -> Option<Box<dyn Agent>> {
+pub fn make(name: &str, seed: u64, episode: &str, ctx: &AgentContext) -> Option<Box<dyn Agent>> {
+    use crate::hlpo_agent::{Hlpo, HlpoParams, Variant};
+    let hlpo = |v| Box::new(Hlpo::new(v, ctx.room_stats.clone(), HlpoParams::default()));
     match name {
         "oracle" => Some(Box::new(Oracle::default())),
         "random" => Some(Box::new(Random::new(seed, episode))),
+        "hlpo-plan" => Some(hlpo(Variant::Plan)),
+        "hlpo-map" => Some(hlpo(Variant::Map)),
+        "planning" => Some(hlpo(Variant::Planning)),
         _ => None,
     }
 }

@@ -172,11 +172,12 @@ pub fn run(
     tasks: &[Task],
     base: &SimConfig,
     name: &str,
-    seed: u64,
+    ctx: &agents::AgentContext,
     record: &RecordOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<EpisodeResult>, EvalError> {
-    let probe = agents::make(name, seed, "")
+    let seed = base.seed;
+    let probe = agents::make(name, seed, "", ctx)
         .ok_or_else(|| EvalError::UnknownAgent(name.to_string(), agents::AGENTS.join(", ")))?;
     let mut config = base.clone();
     config.sensors = probe.sensors();
@@ -199,7 +200,7 @@ pub fn run(
             } else {
                 &config
             };
-            let r = run_episode(t, c, name, seed, record, k);
+            let r = run_episode(t, c, name, ctx, record, k);
             progress();
             r
         })
@@ -210,11 +211,12 @@ fn run_episode(
     t: &Task,
     config: &Arc<SimConfig>,
     name: &str,
-    seed: u64,
+    ctx: &agents::AgentContext,
     record: &RecordOptions,
     index: usize,
 ) -> Result<EpisodeResult, EvalError> {
-    let mut agent = agents::make(name, seed, &t.episode.episode_id).expect("agent checked");
+    let mut agent =
+        agents::make(name, config.seed, &t.episode.episode_id, ctx).expect("agent checked");
     let mut env = Env::new(
         t.scene.clone(),
         config.clone(),
@@ -233,15 +235,20 @@ fn run_episode(
         r.start(&env)?;
         r.step(&env, &obs, None)?;
     }
+    let mut decisions = Vec::new();
     while !env.done {
         let action = agent.act(&env, &obs);
+        let made = agent.decisions();
         env.step(action);
         obs = env.observe();
         if let Some(r) = recorder.as_mut() {
+            r.decisions(env.steps, &made)?;
             r.step(&env, &obs, Some(action))?;
         }
+        decisions.extend(made);
     }
-    let result = env.result();
+    let mut result = env.result();
+    result.decisions = decisions;
     let stem = episode_file_name(&result);
     if let (Some(r), Some(dir)) = (recorder, &record.mcap) {
         r.finish(&dir.join(format!("{stem}.mcap")))?;
@@ -273,6 +280,8 @@ pub struct CategorySummary {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Summary {
     pub agent: String,
+    /// "gt" or "noisy" (the semantic sensor's mode).
+    pub semantic: String,
     pub episodes: usize,
     pub success: f64,
     pub spl: f64,
@@ -290,6 +299,7 @@ fn round4(v: f64) -> f64 {
 
 pub fn summarise(
     agent: &str,
+    semantic: &str,
     results: &[EpisodeResult],
     skipped: &BTreeMap<String, usize>,
 ) -> Summary {
@@ -311,6 +321,7 @@ pub fn summarise(
     }
     Summary {
         agent: agent.to_string(),
+        semantic: semantic.to_string(),
         episodes: results.len(),
         success: mean(&|r| r.success),
         spl: mean(&|r| r.spl),
@@ -321,4 +332,62 @@ pub fn summarise(
         per_category: per,
         skipped: skipped.clone(),
     }
+}
+
+/// The paper's Table 1 shape: per agent, Success / SoftSPL / SPL with
+/// ground-truth and with noisy semantics, then per-category success.
+pub fn results_markdown(rows: &[Summary]) -> String {
+    let mut agents: Vec<&str> = Vec::new();
+    for r in rows {
+        if !agents.contains(&r.agent.as_str()) {
+            agents.push(&r.agent);
+        }
+    }
+    let find = |a: &str, m: &str| rows.iter().find(|r| r.agent == a && r.semantic == m);
+    let cell = |r: Option<&Summary>| {
+        r.map_or("—".to_string(), |r| {
+            format!("{:.3} / {:.3} / {:.3}", r.success, r.soft_spl, r.spl)
+        })
+    };
+    let episodes = rows.first().map_or(0, |r| r.episodes);
+    let mut s = format!(
+        "# Results\n\n{episodes} episodes per row. Success / SoftSPL / SPL (habitat-lab's definitions).\n\n| Method | GT semantic | Noisy semantic |\n|---|---|---|\n"
+    );
+    for a in &agents {
+        s += &format!(
+            "| {a} | {} | {} |\n",
+            cell(find(a, "gt")),
+            cell(find(a, "noisy"))
+        );
+    }
+    let mut cats: Vec<&String> = rows.iter().flat_map(|r| r.per_category.keys()).collect();
+    cats.sort();
+    cats.dedup();
+    s += "\n## Success per category\n\n| Category |";
+    for r in rows {
+        s += &format!(" {} ({}) |", r.agent, r.semantic);
+    }
+    s += "\n|---|";
+    for _ in rows {
+        s += "---|";
+    }
+    s += "\n";
+    for c in cats {
+        s += &format!("| {c} |");
+        for r in rows {
+            match r.per_category.get(c) {
+                Some(v) => s += &format!(" {:.2} ({}) |", v.success, v.episodes),
+                None => s += " — |",
+            }
+        }
+        s += "\n";
+    }
+    if let Some((why, n)) = rows.first().and_then(|r| r.skipped.iter().next()) {
+        s += &format!("\nSkipped episodes: {n} × {why}");
+        for (why, n) in rows[0].skipped.iter().skip(1) {
+            s += &format!(", {n} × {why}");
+        }
+        s += ".\n";
+    }
+    s
 }

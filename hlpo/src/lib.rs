@@ -4,6 +4,9 @@
 pub mod agents;
 pub mod dataset;
 pub mod eval;
+pub mod hlpo_agent;
+pub mod mapping;
+pub mod noise;
 pub mod picture;
 pub mod raycast;
 pub mod record;

@@ -43,6 +43,7 @@ const SCHEMAS: &[(&str, &str)] = &[
 ];
 
 const ACTION_SCHEMA: &str = r#"{"title":"hlpo.Action","type":"object","properties":{"step":{"type":"integer"},"action":{"type":"string"},"action_id":{"type":"integer"},"collided":{"type":"boolean"}}}"#;
+const DECISION_SCHEMA: &str = r#"{"title":"hlpo.Decision","type":"object","properties":{"step":{"type":"integer"},"text":{"type":"string"}}}"#;
 const METRICS_SCHEMA: &str = r#"{"title":"hlpo.Metrics","type":"object","properties":{"step":{"type":"integer"},"distance_to_goal":{"type":"number"},"success":{"type":"number"},"spl":{"type":"number"},"soft_spl":{"type":"number"},"path_length":{"type":"number"},"collisions":{"type":"integer"},"gps":{"type":"array"},"compass":{"type":"number"}}}"#;
 
 /// Topics, in channel order.
@@ -55,6 +56,7 @@ pub const TOPICS: &[(&str, &str)] = &[
     ("/landmarks", "foxglove.SceneUpdate"),
     ("/action", "hlpo.Action"),
     ("/metrics", "hlpo.Metrics"),
+    ("/decisions", "hlpo.Decision"),
 ];
 
 pub struct Recorder {
@@ -130,6 +132,10 @@ impl Recorder {
         schema_ids.insert(
             "hlpo.Action",
             writer.add_schema("hlpo.Action", "jsonschema", ACTION_SCHEMA.as_bytes())?,
+        );
+        schema_ids.insert(
+            "hlpo.Decision",
+            writer.add_schema("hlpo.Decision", "jsonschema", DECISION_SCHEMA.as_bytes())?,
         );
         schema_ids.insert(
             "hlpo.Metrics",
@@ -281,6 +287,14 @@ impl Recorder {
                 "soft_spl": r.soft_spl, "path_length": r.path_length, "collisions": r.collisions,
                 "gps": obs.gps, "compass": obs.compass}),
         )?;
+        Ok(())
+    }
+
+    /// The agent's decisions taken before step `step`.
+    pub fn decisions(&mut self, step: usize, texts: &[String]) -> Result<(), RecordError> {
+        for t in texts {
+            self.put("/decisions", step, &json!({"step": step, "text": t}))?;
+        }
         Ok(())
     }
 

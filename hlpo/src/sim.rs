@@ -55,6 +55,12 @@ pub struct SimConfig {
     pub success_rule: SuccessRule,
     pub max_steps: usize,
     pub sensors: SensorSuite,
+    /// Noise on the goal mask ("learned semantic"); `None`: ground truth.
+    #[serde(default)]
+    pub semantic_noise: Option<crate::noise::SemanticNoise>,
+    /// Seeds the noise (per episode and step).
+    #[serde(default)]
+    pub seed: u64,
 }
 
 impl Default for SimConfig {
@@ -69,6 +75,8 @@ impl Default for SimConfig {
             success_rule: SuccessRule::Habitat,
             max_steps: 500,
             sensors: SensorSuite::default(),
+            semantic_noise: None,
+            seed: 0,
         }
     }
 }
@@ -110,7 +118,15 @@ impl GoalField {
     /// Geodesic distance from a scene point: through the best of the 3 × 3
     /// cells around it (field value + straight line to the cell's centre).
     pub fn at(&self, scene: &SimScene, p: [f64; 3]) -> f64 {
-        let nav = &scene.nav;
+        field_at(&scene.nav, &self.dist, p)
+    }
+}
+
+/// A distance field on the navigability grid read at a scene point: the
+/// best of the 3 × 3 cells around it (field value + straight line to the
+/// cell's centre).
+pub fn field_at(nav: &landmarks::nav::NavGrid, field: &[f64], p: [f64; 3]) -> f64 {
+    {
         let q = nav.to_local([p[0], p[2]]);
         let (ci, cj) = (
             (q[0] / nav.cell).floor() as i64,
@@ -124,7 +140,7 @@ impl GoalField {
                     continue;
                 }
                 let c = j as usize * nav.width + i as usize;
-                let d = self.dist[c];
+                let d = field[c];
                 if d.is_finite() {
                     let m = nav.centre(c);
                     best = best.min(d + ((m[0] - p[0]).powi(2) + (m[1] - p[2]).powi(2)).sqrt());
@@ -183,6 +199,9 @@ pub struct EpisodeResult {
     pub steps: usize,
     pub collisions: usize,
     pub stop_called: bool,
+    /// The agent's logged decisions (HLPO's controller), in order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub decisions: Vec<String>,
 }
 
 pub struct Env {
@@ -397,6 +416,7 @@ impl Env {
             steps: self.steps,
             collisions: self.collisions,
             stop_called: self.stop_called,
+            decisions: Vec::new(),
         }
     }
 
@@ -417,8 +437,63 @@ impl Env {
         obs.gps = [g[0] as f32, g[1] as f32];
         obs.compass = compass(self.episode.start_rotation, self.rotation()) as f32;
         obs.objectgoal = self.category_id;
+        if let (Some(noise), Some(sem), Some(mask), Some(spec)) = (
+            &self.config.semantic_noise,
+            &obs.semantic,
+            &obs.goal_mask,
+            &self.config.sensors.semantic,
+        ) {
+            let mut rng = crate::noise::Rng::new(
+                self.config.seed,
+                &self.episode.episode_id,
+                self.steps as u64,
+            );
+            obs.goal_mask = Some(noise.apply(
+                &self.scene,
+                sem,
+                mask,
+                spec.width,
+                &self.episode.object_category,
+                &self.episode.episode_id,
+                self.config.seed,
+                &mut rng,
+            ));
+        }
         obs
     }
+
+    /// The episode's landmarks in its start frame (habitat's GPS axes:
+    /// `a` right, `b` forward) with their types and floor outlines.
+    pub fn landmarks_in_start_frame(&self) -> Vec<StartFrameRoom> {
+        let e = &self.episode;
+        let to = |p: [f64; 3]| {
+            let g = gps(e.start_position, e.start_rotation, p);
+            [g[1], g[0]]
+        };
+        let level = self.scene.nav.levels[self.goal.level].height;
+        self.scene
+            .landmarks
+            .iter()
+            .flat_map(|l| l.rooms.iter())
+            .filter(|r| r.level == self.goal.level)
+            .map(|r| StartFrameRoom {
+                id: r.id,
+                room_type: r.room_type.clone(),
+                center: to(r.navigable_center.unwrap_or(r.center)),
+                polygon: r.polygon.iter().map(|q| to([q[0], level, q[1]])).collect(),
+            })
+            .collect()
+    }
+}
+
+/// A landmark as an agent receives it: in the episode's start frame.
+#[derive(Clone, Debug)]
+pub struct StartFrameRoom {
+    pub id: u32,
+    pub room_type: String,
+    /// (a right, b forward) of the start, metres.
+    pub center: [f64; 2],
+    pub polygon: Vec<[f64; 2]>,
 }
 
 /// Angle in (−π, π].

@@ -175,7 +175,7 @@ fn the_oracle_walks_straight_to_the_goal() {
         -FRAC_PI_2,
         SimConfig::default(),
     );
-    let mut agent = hlpo::agents::make("oracle", 0, "0").unwrap();
+    let mut agent = hlpo::agents::make("oracle", 0, "0", &Default::default()).unwrap();
     while !env.done {
         let o = env.observe();
         let a = agent.act(&env, &o);
@@ -437,4 +437,203 @@ fn bad_datasets_give_errors_or_counted_skips() {
         err.contains("TEEsavR23oF.basis.glb") && err.contains("is missing"),
         "{err}"
     );
+}
+
+#[test]
+fn the_agent_map_sees_the_wall_ahead_and_the_floor_before_it() {
+    use hlpo::mapping::{AgentMap, MapPose, FREE, OBSTACLE};
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        sensors: SensorSuite::objectnav(128, 96, 0.88),
+        ..Default::default()
+    };
+    // 2 m from the wall x = 0, facing it (yaw +90°).
+    let env = room_env(dir.path(), [2.0, 0.0, 2.0], FRAC_PI_2, config);
+    let o = env.observe();
+    let mut m = AgentMap::new(Default::default());
+    let spec = env.config.sensors.depth.clone().unwrap();
+    m.update(&o, &spec, 0.88, MapPose::from_obs(&o));
+    // Start frame: forward is b. The wall is 2 m ahead, the floor between.
+    let at = |a: f64, b: f64| m.state[m.cell_of([a, b]).unwrap()];
+    let wall: Vec<u8> = (0..5).map(|k| at(0.0, 1.95 + 0.025 * k as f64)).collect();
+    assert!(wall.contains(&OBSTACLE), "{wall:?}");
+    assert_eq!(at(0.0, 1.0), FREE);
+    assert_eq!(at(0.3, 1.5), FREE);
+    // Nothing is known behind the wall.
+    assert_eq!(at(0.0, 2.5), hlpo::mapping::UNKNOWN);
+}
+
+#[test]
+fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
+    use hlpo::noise::{Rng, SemanticNoise};
+    let dir = tempfile::tempdir().unwrap();
+    let folder = common::box_room(dir.path());
+    let scene = SimScene::load(&folder, &Default::default()).unwrap();
+    // A 7 × 7 frame: the bed (instance 8) as a 5 × 5 block in the middle.
+    let w = 7;
+    let mut sem = vec![0u32; 49];
+    for j in 1..6 {
+        for i in 1..6 {
+            sem[j * w + i] = 8;
+        }
+    }
+    let mask: Vec<bool> = sem.iter().map(|&s| s == 8).collect();
+    let none = SemanticNoise {
+        miss: 0.0,
+        false_positive: 0.0,
+        blob_px: 0,
+        erode_px: 0,
+        confusion: 0.0,
+    };
+    let mut rng = Rng::new(1, "e", 0);
+    assert_eq!(
+        none.apply(&scene, &sem, &mask, w, "bed", "e", 1, &mut rng),
+        mask
+    );
+    // Erosion by one pixel leaves the inner 3 × 3.
+    let erode = SemanticNoise {
+        erode_px: 1,
+        ..none.clone()
+    };
+    let out = erode.apply(&scene, &sem, &mask, w, "bed", "e", 1, &mut rng);
+    assert_eq!(out.iter().filter(|&&m| m).count(), 9);
+    assert!(out[3 * w + 3] && !out[w + 1]);
+    // Always missed: nothing left.
+    let miss = SemanticNoise {
+        miss: 1.0,
+        ..none.clone()
+    };
+    assert!(miss
+        .apply(&scene, &sem, &mask, w, "bed", "e", 1, &mut rng)
+        .iter()
+        .all(|&m| !m));
+    // Confusion: looking for a chair, the bed is taken for one for the
+    // whole episode at rate 1, never at rate 0.
+    let nothing = vec![false; 49];
+    let confused = SemanticNoise {
+        confusion: 1.0,
+        ..none.clone()
+    };
+    assert_eq!(
+        confused.apply(&scene, &sem, &nothing, w, "chair", "e", 1, &mut rng),
+        mask
+    );
+    assert!(none
+        .apply(&scene, &sem, &nothing, w, "chair", "e", 1, &mut rng)
+        .iter()
+        .all(|&m| !m));
+    // The miss rate holds over many frames (0.3 ± 0.05 of 2,000).
+    let noisy = SemanticNoise { miss: 0.3, ..none };
+    let missed = (0..2000)
+        .filter(|&k| {
+            let mut r = Rng::new(7, "e", k);
+            noisy
+                .apply(&scene, &sem, &mask, w, "bed", "e", 7, &mut r)
+                .iter()
+                .all(|&m| !m)
+        })
+        .count();
+    assert!((missed as f64 / 2000.0 - 0.3).abs() < 0.05, "{missed}");
+}
+
+#[test]
+fn hlpo_agents_see_the_goal_and_stop_beside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        sensors: hlpo::hlpo_agent::Hlpo::new(
+            hlpo::hlpo_agent::Variant::Plan,
+            None,
+            Default::default(),
+        )
+        .sensors_for_test(),
+        ..Default::default()
+    };
+    // Facing away from the bed (−X) at x = 5: the look-around finds it.
+    for name in ["hlpo-plan", "planning"] {
+        let mut env = room_env(dir.path(), [5.0, 0.0, 2.0], FRAC_PI_2, config.clone());
+        let mut agent = hlpo::agents::make(name, 0, "0", &Default::default()).unwrap();
+        let mut log = Vec::new();
+        while !env.done {
+            let o = env.observe();
+            let a = agent.act(&env, &o);
+            log.extend(agent.decisions());
+            env.step(a);
+        }
+        assert!(env.stop_called, "{name}: {log:?}");
+        assert!(
+            log.iter().any(|d| d.contains("bed seen")),
+            "{name}: {log:?}"
+        );
+        // Stopped beside the bed box (x ≥ 8.5, z 1.5–2.5), within 1 m.
+        let p = env.position;
+        let dx = (8.5 - p[0]).max(p[0] - 9.5).max(0.0);
+        let dz = (1.5 - p[2]).max(p[2] - 2.5).max(0.0);
+        assert!(dx.hypot(dz) < 1.0, "{name} stopped at {p:?}: {log:?}");
+        assert!(env.steps < 100, "{name}: {} steps", env.steps);
+    }
+}
+
+#[test]
+fn the_report_has_the_papers_table_with_both_semantic_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 4);
+    let out = dir.path().join("report");
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            ds.to_str().unwrap(),
+            "--split",
+            "val",
+            "--agent",
+            "hlpo-plan,planning",
+            "--semantic",
+            "gt,noisy",
+            "--out",
+            out.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--json",
+        ],
+        "2",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let keys: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["agent"].as_str().unwrap().into(),
+                r["semantic"].as_str().unwrap().into(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            ("hlpo-plan", "gt"),
+            ("planning", "gt"),
+            ("hlpo-plan", "noisy"),
+            ("planning", "noisy")
+        ]
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+    );
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(
+        md.contains("| Method | GT semantic | Noisy semantic |"),
+        "{md}"
+    );
+    let r = &rows[0];
+    let line = format!(
+        "| hlpo-plan | {:.3} / {:.3} / {:.3} |",
+        r["success"].as_f64().unwrap(),
+        r["soft_spl"].as_f64().unwrap(),
+        r["spl"].as_f64().unwrap()
+    );
+    assert!(md.contains(&line), "{line} not in {md}");
+    // Decisions are logged per episode.
+    let first = std::fs::read_to_string(out.join("episodes_hlpo-plan.jsonl")).unwrap();
+    let row: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
+    assert!(row["decisions"].as_array().is_some_and(|d| !d.is_empty()));
 }

@@ -444,8 +444,9 @@ pub(crate) fn neighbours(width: usize, height: usize, i: usize) -> impl Iterator
     .flatten()
 }
 
-/// Exact squared Euclidean distance transform (Felzenszwalb–Huttenlocher)
-/// in cells: distance from each cell to the nearest `source` cell.
+/// Exact Euclidean distance transform (Felzenszwalb–Huttenlocher, on
+/// squared distances) in cells: distance from each cell to the nearest
+/// `source` cell.
 pub fn distance_transform(width: usize, height: usize, source: &[bool]) -> Vec<f64> {
     const INF: f64 = 1e20;
     let mut f: Vec<f64> = source.iter().map(|&s| if s { 0.0 } else { INF }).collect();

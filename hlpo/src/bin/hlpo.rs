@@ -38,7 +38,8 @@ struct EvalArgs {
     /// the dataset folder's parent.
     #[arg(long)]
     scenes: Option<PathBuf>,
-    /// Agent name(s), comma-separated: oracle, random.
+    /// Agent name(s), comma-separated: oracle, random, hlpo-plan,
+    /// hlpo-map, planning.
     #[arg(long)]
     agent: String,
     /// The first N episodes of the split (all by default).
@@ -64,9 +65,20 @@ struct EvalArgs {
     success_distance: f64,
     #[arg(long, default_value_t = 500)]
     max_steps: usize,
+    /// Add habitat's `look_up`/`look_down` (30°) to the action space.
+    #[arg(long)]
+    tilt: bool,
     /// The agent model: a URDF (default: habitat's ObjectNav agent).
     #[arg(long)]
     urdf: Option<PathBuf>,
+    /// Semantic sensor modes, comma-separated: gt (ground truth) and/or
+    /// noisy (the "learned semantic" noise model).
+    #[arg(long, default_value = "gt")]
+    semantic: String,
+    /// The object-to-room statistic (`roomstats`) HLPO's global policy
+    /// ranks landmarks with.
+    #[arg(long)]
+    room_stats: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -91,8 +103,30 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         None => landmarks::agent::Agent::default(),
     };
     let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
+    let ctx = hlpo::agents::AgentContext {
+        room_stats: match &a.room_stats {
+            Some(p) => {
+                let bytes =
+                    std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
+                let s = landmarks::room_stats::RoomStats::parse(&bytes)
+                    .with_context(|| format!("{}: not a room statistic", p.display()))?;
+                Some(std::sync::Arc::new(s))
+            }
+            None => None,
+        },
+    };
+    let modes: Vec<String> = a
+        .semantic
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
+    for m in &modes {
+        if m != "gt" && m != "noisy" {
+            bail!("--semantic: `{m}` is neither gt nor noisy");
+        }
+    }
     for n in &names {
-        if hlpo::agents::make(n, 0, "").is_none() {
+        if hlpo::agents::make(n, 0, "", &ctx).is_none() {
             bail!(
                 "--agent: unknown agent `{n}` (known: {})",
                 hlpo::agents::AGENTS.join(", ")
@@ -111,6 +145,8 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         success_rule: rule,
         success_distance: a.success_distance,
         max_steps: a.max_steps,
+        tilt: a.tilt,
+        seed: a.seed,
         ..Default::default()
     };
     let ds = hlpo::dataset::Dataset::read(&a.dataset, &a.split)?;
@@ -126,52 +162,66 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     };
     let prepared = eval::prepare(&ds, &scenes_dir, &agent_model, a.episodes)?;
     let mut summaries = Vec::new();
-    for name in &names {
-        let record = RecordOptions {
-            mcap: a.record.as_ref().map(|d| d.join(name)),
-            pictures: a.record.as_ref().map(|d| d.join(name)),
-            episodes: a.record_episodes,
-        };
-        if let Some(d) = &record.mcap {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("{}: cannot create", d.display()))?;
+    for mode in &modes {
+        let mut config = config.clone();
+        if mode == "noisy" {
+            config.semantic_noise = Some(Default::default());
         }
-        let bar = if std::io::stderr().is_terminal() {
-            ProgressBar::new(prepared.tasks.len() as u64)
-        } else {
-            ProgressBar::hidden()
-        };
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix} {bar:30} {pos}/{len} episodes {per_sec} ETA {eta}",
-            )
-            .expect("template"),
-        );
-        bar.set_prefix(name.clone());
-        let results = eval::run(&prepared.tasks, &config, name, a.seed, &record, &|| {
-            bar.inc(1)
-        })?;
-        bar.finish_and_clear();
-        let summary = eval::summarise(name, &results, &prepared.skipped);
-        if let Some(out) = &a.out {
-            std::fs::create_dir_all(out)
-                .with_context(|| format!("{}: cannot create", out.display()))?;
-            let mut rows = String::new();
-            for r in &results {
-                rows += &serde_json::to_string(r)?;
-                rows.push('\n');
+        for name in &names {
+            let tag = if mode == "gt" {
+                name.clone()
+            } else {
+                format!("{name}-{mode}")
+            };
+            let record = RecordOptions {
+                mcap: a.record.as_ref().map(|d| d.join(&tag)),
+                pictures: a.record.as_ref().map(|d| d.join(&tag)),
+                episodes: a.record_episodes,
+            };
+            if let Some(d) = &record.mcap {
+                std::fs::create_dir_all(d)
+                    .with_context(|| format!("{}: cannot create", d.display()))?;
             }
-            scene::output::write_atomic(
-                &out.join(format!("episodes_{name}.jsonl")),
-                rows.as_bytes(),
-            )?;
+            let bar = if std::io::stderr().is_terminal() {
+                ProgressBar::new(prepared.tasks.len() as u64)
+            } else {
+                ProgressBar::hidden()
+            };
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{prefix} {bar:30} {pos}/{len} episodes {per_sec} ETA {eta}",
+                )
+                .expect("template"),
+            );
+            bar.set_prefix(tag.clone());
+            let results = eval::run(&prepared.tasks, &config, name, &ctx, &record, &|| {
+                bar.inc(1)
+            })?;
+            bar.finish_and_clear();
+            let summary = eval::summarise(name, mode, &results, &prepared.skipped);
+            if let Some(out) = &a.out {
+                std::fs::create_dir_all(out)
+                    .with_context(|| format!("{}: cannot create", out.display()))?;
+                let mut rows = String::new();
+                for r in &results {
+                    rows += &serde_json::to_string(r)?;
+                    rows.push('\n');
+                }
+                scene::output::write_atomic(
+                    &out.join(format!("episodes_{tag}.jsonl")),
+                    rows.as_bytes(),
+                )?;
+            }
+            summaries.push(summary);
         }
-        summaries.push(summary);
     }
     if let Some(out) = &a.out {
-        scene::output::write_json(
-            &out.join("summary.json"),
-            &serde_json::to_value(&summaries)?,
+        let rows = serde_json::to_value(&summaries)?;
+        scene::output::write_json(&out.join("summary.json"), &rows)?;
+        scene::output::write_json(&out.join("results.json"), &rows)?;
+        scene::output::write_atomic(
+            &out.join("results.md"),
+            eval::results_markdown(&summaries).as_bytes(),
         )?;
     }
     if a.json {
@@ -183,8 +233,8 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     } else {
         for s in &summaries {
             eprintln!(
-                "{}: {} episodes, success {:.3}, SPL {:.3}, SoftSPL {:.3}, distance to goal {:.2} m, {:.1} steps, {:.1} collisions",
-                s.agent, s.episodes, s.success, s.spl, s.soft_spl, s.distance_to_goal, s.steps, s.collisions
+                "{} ({}): {} episodes, success {:.3}, SPL {:.3}, SoftSPL {:.3}, distance to goal {:.2} m, {:.1} steps, {:.1} collisions",
+                s.agent, s.semantic, s.episodes, s.success, s.spl, s.soft_spl, s.distance_to_goal, s.steps, s.collisions
             );
         }
         for (why, n) in &prepared.skipped {
