@@ -181,6 +181,21 @@ pub fn run(
         .ok_or_else(|| EvalError::UnknownAgent(name.to_string(), agents::AGENTS.join(", ")))?;
     let mut config = base.clone();
     config.sensors = probe.sensors();
+    // Cameras sit at the agent model's camera height (a URDF's, or 0.88).
+    if let Some(t) = tasks.first() {
+        let h = t.scene.agent.camera_height;
+        let s = &mut config.sensors;
+        for cam in [
+            s.depth.as_mut().map(|d| &mut d.camera),
+            s.rgb.as_mut(),
+            s.semantic.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            cam.position[1] = h;
+        }
+    }
     let mut recorded = config.clone();
     if recorded.sensors == SensorSuite::default() {
         // Recordings show what a camera would see even for blind agents.
