@@ -1,8 +1,10 @@
-//! Agents that need no learning: the simulator's own acceptance pair
-//! (`oracle`, `random`). Every agent answers one action per step from the
+//! The agent interface and the agents `hlpo eval` knows: the simulator's
+//! own acceptance pair (`oracle`, `random`) and HLPO's classical variants
+//! (`hlpo_agent`). Every agent answers one action per step from the
 //! environment's observation; privileged agents (the oracle) may also read
 //! the environment itself, as habitat's `ShortestPathFollower` reads the
-//! simulator.
+//! simulator. `Follower` is the discrete-move driver the oracle and the
+//! skills share.
 
 use crate::sensors::{Observation, SensorSuite};
 use crate::sim::{wrap, Action, Env};

@@ -12,11 +12,13 @@
 //! its outline or within `arrive` of its centre; Explore the room
 //! (frontiers inside its outline, or within `area_radius` of the centre)
 //! until none is left or the budget is spent; GoalReacher as soon as the
-//! goal category has been seen: plan to the nearest goal cell, stop within
-//! `stop_radius` of it with the goal in view (a goal that is not in view
-//! from there twice is dropped as a false detection). The Planning
-//! baseline skips the landmarks: frontier exploration over the whole map,
-//! then GoalReacher. Every decision is logged (`Agent::decisions`).
+//! goal category has been seen in two frames (per 20 cm block): plan to
+//! the nearest goal cell, stop within `stop_radius` of it with this
+//! frame's goal pixels near it (a goal not in view from there twice is
+//! dropped as a false detection). All moves go through `Follower` on the
+//! plan's field. The Planning baseline skips the landmarks: frontier
+//! exploration over the whole map, then GoalReacher. Every decision is
+//! logged (`Agent::decisions`).
 
 use crate::agents::{Agent, Follower, Terrain};
 use crate::mapping::{face, follow, AgentMap, MapParams, MapPose, Plan, PlanField};

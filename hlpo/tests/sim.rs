@@ -632,6 +632,38 @@ fn the_report_has_the_papers_table_with_both_semantic_columns() {
         r["spl"].as_f64().unwrap()
     );
     assert!(md.contains(&line), "{line} not in {md}");
+    // The same rows (decisions included) on one thread.
+    let out1 = dir.path().join("report1");
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            ds.to_str().unwrap(),
+            "--split",
+            "val",
+            "--agent",
+            "hlpo-plan,planning",
+            "--semantic",
+            "gt,noisy",
+            "--out",
+            out1.to_str().unwrap(),
+            "--episodes",
+            "2",
+        ],
+        "1",
+    );
+    assert!(o.status.success());
+    for f in [
+        "episodes_hlpo-plan.jsonl",
+        "episodes_planning-noisy.jsonl",
+        "results.md",
+    ] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(out1.join(f)).unwrap(),
+            "{f}"
+        );
+    }
     // Decisions are logged per episode.
     let first = std::fs::read_to_string(out.join("episodes_hlpo-plan.jsonl")).unwrap();
     let row: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
