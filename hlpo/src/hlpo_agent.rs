@@ -612,3 +612,67 @@ impl Hlpo {
         self.plan = None;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room(id: u32, t: &str, center: [f64; 2]) -> StartFrameRoom {
+        StartFrameRoom {
+            id,
+            room_type: t.into(),
+            center,
+            polygon: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn landmarks_rank_by_probability_over_distance_by_hand() {
+        // Three beds seen in bedrooms, none in kitchens; α = 1 over two
+        // types: P(bedroom | bed) = 4/5, P(kitchen | bed) = 1/5.
+        let stats = RoomStats::from_rooms(
+            &["bedroom".into(), "kitchen".into()],
+            &["bed".into()],
+            [("bedroom", vec!["bed", "bed", "bed"]), ("kitchen", vec![])],
+            1,
+            1.0,
+        );
+        let mut h = Hlpo::new(Variant::Plan, Some(Arc::new(stats)), HlpoParams::default());
+        let at = MapPose {
+            a: 0.0,
+            b: 0.0,
+            theta: 0.0,
+        };
+        // Bedroom 8 m away: 0.8 / 8 = 0.1 < kitchen 1 m away: 0.2 / 1.
+        h.rooms = vec![
+            room(1, "bedroom", [0.0, 8.0]),
+            room(2, "kitchen", [1.0, 0.0]),
+        ];
+        h.explored = vec![false; 2];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(1), "{:?}", h.log);
+        assert!(h.log[0].contains("score 0.200"), "{:?}", h.log);
+        // Bedroom 2 m away: 0.4 beats the kitchen.
+        h.rooms[0].center = [0.0, 2.0];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(0));
+        // Explored rooms are skipped; with none left, frontiers.
+        h.explored = vec![true, false];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(1));
+        h.explored = vec![true, true];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::Global);
+        // Without a statistic the nearest room goes first; a type the
+        // statistic does not know counts 1/types.
+        let mut plain = Hlpo::new(Variant::Plan, None, HlpoParams::default());
+        plain.rooms = vec![
+            room(1, "bedroom", [0.0, 8.0]),
+            room(2, "garage", [0.0, 3.0]),
+        ];
+        plain.explored = vec![false; 2];
+        plain.choose_room(at, "bed");
+        assert_eq!(plain.phase, Phase::PointNav(1));
+        assert!((h.p_type("garage", "bed") - 0.5).abs() < 1e-12);
+    }
+}
