@@ -13,3 +13,4 @@ pub mod record;
 pub mod scene;
 pub mod sensors;
 pub mod sim;
+pub mod skills;

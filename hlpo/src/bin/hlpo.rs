@@ -75,6 +75,14 @@ struct EvalArgs {
     /// noisy (the "learned semantic" noise model).
     #[arg(long, default_value = "gt")]
     semantic: String,
+    /// The noisy semantic model's rates: per-frame miss of a goal in view,
+    /// per-frame false blob, per-episode confusion of another object.
+    #[arg(long, default_value_t = 0.3)]
+    noise_miss: f64,
+    #[arg(long, default_value_t = 0.1)]
+    noise_false_positive: f64,
+    #[arg(long, default_value_t = 0.03)]
+    noise_confusion: f64,
     /// The object-to-room statistic (`roomstats`) HLPO's global policy
     /// ranks landmarks with.
     #[arg(long)]
@@ -138,6 +146,15 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         "paper" => SuccessRule::Paper { radius: 1.0 },
         other => bail!("--success: `{other}` is neither habitat nor paper"),
     };
+    for (name, v) in [
+        ("--noise-miss", a.noise_miss),
+        ("--noise-false-positive", a.noise_false_positive),
+        ("--noise-confusion", a.noise_confusion),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            bail!("{name} {v} is not a probability");
+        }
+    }
     if !(a.success_distance.is_finite() && a.success_distance > 0.0) || a.max_steps == 0 {
         bail!("--success-distance must be > 0 and --max-steps ≥ 1");
     }
@@ -165,7 +182,12 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     for mode in &modes {
         let mut config = config.clone();
         if mode == "noisy" {
-            config.semantic_noise = Some(Default::default());
+            config.semantic_noise = Some(hlpo::noise::SemanticNoise {
+                miss: a.noise_miss,
+                false_positive: a.noise_false_positive,
+                confusion: a.noise_confusion,
+                ..Default::default()
+            });
         }
         for name in &names {
             let tag = if mode == "gt" {
