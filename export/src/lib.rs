@@ -66,6 +66,10 @@ impl Rng {
         }
         Rng(h)
     }
+    /// A generator from a state its caller derived (its own keying).
+    pub fn from_state(state: u64) -> Rng {
+        Rng(state)
+    }
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;

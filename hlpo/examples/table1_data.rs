@@ -28,13 +28,7 @@ fn main() -> anyhow::Result<()> {
         .collect();
     let mut rooms: Vec<(String, Vec<String>)> = Vec::new();
     for seed in 1000..1060u64 {
-        let (b_rooms, objects) = scans::truth_plan(seed, 6 + (seed as usize % 5));
-        let mut per: Vec<(String, Vec<String>)> =
-            b_rooms.into_iter().map(|t| (t, Vec::new())).collect();
-        for (room, cat) in objects {
-            per[room].1.push(cat);
-        }
-        rooms.extend(per);
+        rooms.extend(scans::truth_plan(seed, 6 + (seed as usize % 5)));
     }
     let stats = RoomStats::from_rooms(
         &types,

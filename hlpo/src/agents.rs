@@ -253,7 +253,7 @@ impl Ord for OrdF64 {
 /// Uniformly random actions among stop, forward, left and right, seeded
 /// per episode.
 pub struct Random {
-    state: u64,
+    rng: export::Rng,
 }
 
 impl Random {
@@ -262,15 +262,9 @@ impl Random {
         for b in episode.bytes() {
             h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
         }
-        Random { state: h }
-    }
-    fn next(&mut self) -> u64 {
-        // SplitMix64.
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Random {
+            rng: export::Rng::from_state(h),
+        }
     }
 }
 
@@ -279,7 +273,7 @@ impl Agent for Random {
         "random"
     }
     fn act(&mut self, _env: &Env, _obs: &Observation) -> Action {
-        match self.next() % 4 {
+        match self.rng.next_u64() % 4 {
             0 => Action::Stop,
             1 => Action::MoveForward,
             2 => Action::TurnLeft,

@@ -127,26 +127,10 @@ impl PlanField {
     /// 3 × 3 cells around it + the straight line to that cell's centre.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         let q = self.local(p);
-        let g = self.grid;
-        let (ci, cj) = (
-            (q[0] / g.cell).floor() as i64,
-            (q[1] / g.cell).floor() as i64,
-        );
-        let mut best = f64::INFINITY;
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                let (i, j) = (ci + di, cj + dj);
-                if i < 0 || j < 0 || i >= g.width as i64 || j >= g.height as i64 {
-                    continue;
-                }
-                let c = j as usize * g.width + i as usize;
-                if self.dist[c].is_finite() {
-                    let m = g.centre(c);
-                    best = best.min(self.dist[c] + (m[0] - q[0]).hypot(m[1] - q[1]));
-                }
-            }
-        }
-        best
+        crate::sim::best_nearby(self.grid, &self.dist, q, |c| {
+            let m = self.grid.centre(c);
+            (m[0] - q[0]).hypot(m[1] - q[1])
+        })
     }
     /// Whether the agent's centre may go straight from `a` to `b`.
     pub fn clear(&self, a: [f64; 2], b: [f64; 2]) -> bool {
@@ -431,20 +415,9 @@ impl AgentMap {
         // Near the agent a thinner margin will do, so an agent that ended
         // up inside the inflation (a wall it bumped) can get out.
         let escape = ((self.params.inflate + 0.15) / self.params.cell).ceil() as i64;
-        for dy in -escape..=escape {
-            for dx in -escape..=escape {
-                let (x, y) = ((fx - wx0) as i64 + dx, (fy - wy0) as i64 + dy);
-                if dx * dx + dy * dy <= escape * escape
-                    && x >= 0
-                    && y >= 0
-                    && (x as usize) < w
-                    && (y as usize) < h
-                {
-                    let k = y as usize * w + x as usize;
-                    if clearance[k] >= 1.5 {
-                        free[k] = true;
-                    }
-                }
+        for k in disc_cells(w, h, (fx - wx0) as i64, (fy - wy0) as i64, escape) {
+            if clearance[k] >= 1.5 {
+                free[k] = true;
             }
         }
         let grid = Grid {
@@ -461,21 +434,9 @@ impl AgentMap {
             let k = local(t);
             free[k] = true;
             sources.push(grid.centre(k));
-            let (tx, ty) = ((k % w) as i64, (k / w) as i64);
-            for dy in -reach..=reach {
-                for dx in -reach..=reach {
-                    let (x, y) = (tx + dx, ty + dy);
-                    if dx * dx + dy * dy <= reach * reach
-                        && x >= 0
-                        && y >= 0
-                        && (x as usize) < w
-                        && (y as usize) < h
-                    {
-                        let q = y as usize * w + x as usize;
-                        if !obstacle[q] {
-                            free[q] = true;
-                        }
-                    }
+            for q in disc_cells(w, h, (k % w) as i64, (k / w) as i64, reach) {
+                if !obstacle[q] {
+                    free[q] = true;
                 }
             }
         }
@@ -506,6 +467,18 @@ impl AgentMap {
             })),
         })
     }
+}
+
+/// Cells of a `w` × `h` grid within `r` cells of (cx, cy).
+fn disc_cells(w: usize, h: usize, cx: i64, cy: i64, r: i64) -> impl Iterator<Item = usize> {
+    (-r..=r)
+        .flat_map(move |dy| (-r..=r).map(move |dx| (dx, dy)))
+        .filter(move |&(dx, dy)| dx * dx + dy * dy <= r * r)
+        .filter_map(move |(dx, dy)| {
+            let (x, y) = (cx + dx, cy + dy);
+            (x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h)
+                .then(|| y as usize * w + x as usize)
+        })
 }
 
 /// How far ahead on a plan the agent aims (m).

@@ -37,28 +37,15 @@ impl Default for SemanticNoise {
     }
 }
 
-/// SplitMix64 from a key.
-pub struct Rng(u64);
+pub use export::Rng;
 
-impl Rng {
-    pub fn new(seed: u64, key: &str, step: u64) -> Rng {
-        let mut h = seed ^ 0xA076_1D64_78BD_642F ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        for b in key.bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
-        }
-        Rng(h)
+/// The generator of one frame's noise, keyed by (seed, episode, step).
+pub fn frame_rng(seed: u64, key: &str, step: u64) -> Rng {
+    let mut h = seed ^ 0xA076_1D64_78BD_642F ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    for b in key.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
     }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
+    Rng::from_state(h)
 }
 
 impl SemanticNoise {
@@ -86,7 +73,7 @@ impl SemanticNoise {
             .filter(|s| {
                 self.confusion > 0.0
                     && scene.objects.get(s).is_some_and(|o| o.category != category)
-                    && Rng::new(seed, &format!("{episode}/confused/{s}"), 0).f64() < self.confusion
+                    && frame_rng(seed, &format!("{episode}/confused/{s}"), 0).f64() < self.confusion
             })
             .collect();
         let mut goal_ids: Vec<u32> = semantic

@@ -126,29 +126,39 @@ impl GoalField {
 /// best of the 3 × 3 cells around it (field value + straight line to the
 /// cell's centre).
 pub fn field_at(nav: &landmarks::nav::NavGrid, field: &[f64], p: [f64; 3]) -> f64 {
-    {
-        let q = nav.to_local([p[0], p[2]]);
-        let (ci, cj) = (
-            (q[0] / nav.cell).floor() as i64,
-            (q[1] / nav.cell).floor() as i64,
-        );
-        let mut best = f64::INFINITY;
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                let (i, j) = (ci + di, cj + dj);
-                if i < 0 || j < 0 || i >= nav.width as i64 || j >= nav.height as i64 {
-                    continue;
-                }
-                let c = j as usize * nav.width + i as usize;
-                let d = field[c];
-                if d.is_finite() {
-                    let m = nav.centre(c);
-                    best = best.min(d + ((m[0] - p[0]).powi(2) + (m[1] - p[2]).powi(2)).sqrt());
-                }
+    best_nearby(nav.fmm_grid(), field, nav.to_local([p[0], p[2]]), |c| {
+        let m = nav.centre(c);
+        ((m[0] - p[0]).powi(2) + (m[1] - p[2]).powi(2)).sqrt()
+    })
+}
+
+/// The best of the 3 × 3 cells around grid-local point `local`: the
+/// field's value there + `to_centre(cell)`, the way from the point to
+/// that cell's centre (each caller measures it in its own frame).
+pub fn best_nearby(
+    grid: landmarks::fmm::Grid,
+    field: &[f64],
+    local: [f64; 2],
+    to_centre: impl Fn(usize) -> f64,
+) -> f64 {
+    let (ci, cj) = (
+        (local[0] / grid.cell).floor() as i64,
+        (local[1] / grid.cell).floor() as i64,
+    );
+    let mut best = f64::INFINITY;
+    for dj in -1..=1 {
+        for di in -1..=1 {
+            let (i, j) = (ci + di, cj + dj);
+            if i < 0 || j < 0 || i >= grid.width as i64 || j >= grid.height as i64 {
+                continue;
+            }
+            let c = j as usize * grid.width + i as usize;
+            if field[c].is_finite() {
+                best = best.min(field[c] + to_centre(c));
             }
         }
-        best
     }
+    best
 }
 
 /// Yaw (about +Y, 0 facing −Z) of a rotation (x, y, z, w): where it turns
@@ -161,10 +171,6 @@ pub fn yaw_of(q: [f64; 4]) -> f64 {
 
 fn unit(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]))
-}
-
-pub fn yaw_quaternion(yaw: f64) -> [f64; 4] {
-    [0.0, (yaw / 2.0).sin(), 0.0, (yaw / 2.0).cos()]
 }
 
 /// habitat-lab's `EpisodicGPSSensor` (2-D): the agent's position in the
@@ -278,7 +284,7 @@ impl Env {
     }
 
     pub fn rotation(&self) -> [f64; 4] {
-        yaw_quaternion(self.yaw)
+        export::yaw_rotation(self.yaw)
     }
 
     /// Whether the agent's centre can go straight from `from` to `to` over
@@ -443,7 +449,7 @@ impl Env {
             &obs.goal_mask,
             &self.config.sensors.semantic,
         ) {
-            let mut rng = crate::noise::Rng::new(
+            let mut rng = crate::noise::frame_rng(
                 self.config.seed,
                 &self.episode.episode_id,
                 self.steps as u64,
@@ -536,7 +542,7 @@ mod tests {
     fn gps_and_compass_follow_habitats_formulas_by_hand() {
         // Start at (1, 0, 2) facing −X (yaw +90°: turned left from −Z).
         let start = [1.0, 0.0, 2.0];
-        let q0 = yaw_quaternion(std::f64::consts::FRAC_PI_2);
+        let q0 = export::yaw_rotation(std::f64::consts::FRAC_PI_2);
         // One metre forward (−X) and half a metre to its right (−Z).
         let g = gps(start, q0, [0.0, 0.0, 1.5]);
         assert!(
@@ -546,7 +552,7 @@ mod tests {
         // Turning left by 30° from the start reads +30°.
         let c = compass(
             q0,
-            yaw_quaternion(std::f64::consts::FRAC_PI_2 + 30f64.to_radians()),
+            export::yaw_rotation(std::f64::consts::FRAC_PI_2 + 30f64.to_radians()),
         );
         assert!((c - 30f64.to_radians()).abs() < 1e-12, "{c}");
         assert!(compass(q0, q0).abs() < 1e-12);

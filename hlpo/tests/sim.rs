@@ -6,10 +6,11 @@
 
 mod common;
 
+use export::yaw_rotation;
 use hlpo::dataset::{Episode, GoalObject};
 use hlpo::scene::SimScene;
 use hlpo::sensors::{CameraSpec, DepthSpec, SensorSuite};
-use hlpo::sim::{yaw_quaternion, Action, Env, GoalField, SimConfig};
+use hlpo::sim::{Action, Env, GoalField, SimConfig};
 use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 use std::process::Command;
@@ -36,7 +37,7 @@ fn room_env(dir: &Path, start: [f64; 3], yaw: f64, config: SimConfig) -> Env {
         episode_id: "0".into(),
         scene_id: "room/room.glb".into(),
         start_position: start,
-        start_rotation: yaw_quaternion(yaw),
+        start_rotation: yaw_rotation(yaw),
         object_category: "bed".into(),
         geodesic_distance: None,
         goals: None,
@@ -465,7 +466,7 @@ fn the_agent_map_sees_the_wall_ahead_and_the_floor_before_it() {
 
 #[test]
 fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
-    use hlpo::noise::{Rng, SemanticNoise};
+    use hlpo::noise::{frame_rng, SemanticNoise};
     let dir = tempfile::tempdir().unwrap();
     let folder = common::box_room(dir.path());
     let scene = SimScene::load(&folder, &Default::default()).unwrap();
@@ -485,7 +486,7 @@ fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
         erode_px: 0,
         confusion: 0.0,
     };
-    let mut rng = Rng::new(1, "e", 0);
+    let mut rng = frame_rng(1, "e", 0);
     assert_eq!(
         none.apply(&scene, &sem, &mask, w, "bed", "e", 1, &mut rng),
         mask
@@ -526,7 +527,7 @@ fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
     let noisy = SemanticNoise { miss: 0.3, ..none };
     let missed = (0..2000)
         .filter(|&k| {
-            let mut r = Rng::new(7, "e", k);
+            let mut r = frame_rng(7, "e", k);
             noisy
                 .apply(&scene, &sem, &mask, w, "bed", "e", 7, &mut r)
                 .iter()

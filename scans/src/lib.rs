@@ -91,18 +91,20 @@ pub fn truth_scene(seed: u64, rooms: usize) -> TruthScene {
     }
 }
 
-/// Room types and (room, category) of every object of building `seed`,
-/// without its geometry (fast: for statistics over many buildings).
-pub fn truth_plan(seed: u64, rooms: usize) -> (Vec<String>, Vec<(usize, String)>) {
+/// Each room of building `seed` as its type and its objects' categories,
+/// without the geometry (fast: for statistics over many buildings).
+pub fn truth_plan(seed: u64, rooms: usize) -> Vec<(String, Vec<String>)> {
     let mut b = building::generate(seed, rooms);
     let objects = furniture::furnish(seed, &mut b);
-    (
-        b.rooms.iter().map(|r| r.kind.to_string()).collect(),
-        objects
-            .iter()
-            .map(|o| (o.room, o.category.to_string()))
-            .collect(),
-    )
+    let mut out: Vec<(String, Vec<String>)> = b
+        .rooms
+        .iter()
+        .map(|r| (r.kind.to_string(), Vec::new()))
+        .collect();
+    for o in &objects {
+        out[o.room].1.push(o.category.to_string());
+    }
+    out
 }
 
 /// Generate the building, scan it, and write `scans.e57`, `scans.ptx` and

@@ -19,13 +19,7 @@ pub fn truth_stats(seeds: std::ops::Range<u64>) -> RoomStats {
     let mut rooms: Vec<(String, Vec<String>)> = Vec::new();
     let n = seeds.end - seeds.start;
     for seed in seeds {
-        let (b_rooms, objects) = scans::truth_plan(seed, 6 + (seed as usize % 5));
-        let mut per: Vec<(String, Vec<String>)> =
-            b_rooms.into_iter().map(|t| (t, Vec::new())).collect();
-        for (room, cat) in objects {
-            per[room].1.push(cat);
-        }
-        rooms.extend(per);
+        rooms.extend(scans::truth_plan(seed, 6 + (seed as usize % 5)));
     }
     RoomStats::from_rooms(
         &types,
