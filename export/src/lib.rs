@@ -70,6 +70,10 @@ impl Rng {
     pub fn from_state(state: u64) -> Rng {
         Rng(state)
     }
+    /// The state to save (a checkpoint) and restore with `from_state`.
+    pub fn state(&self) -> u64 {
+        self.0
+    }
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;

@@ -28,6 +28,10 @@ pub struct AgentContext {
     /// The object-to-room statistic (`room_stats.json`) for the global
     /// policy.
     pub room_stats: Option<std::sync::Arc<landmarks::room_stats::RoomStats>>,
+    /// Trained policies by skill name (pointnav, explore, reacher, e2e)
+    /// for the RL agents.
+    pub policies:
+        std::collections::BTreeMap<String, std::sync::Arc<crate::rl::policy::LoadedPolicy>>,
 }
 
 /// What the motion planner needs: the agent's own forward-step model on a
@@ -283,7 +287,26 @@ impl Agent for Random {
 }
 
 /// The agents `hlpo eval --agent` knows.
-pub const AGENTS: &[&str] = &["oracle", "random", "hlpo-plan", "hlpo-map", "planning"];
+pub const AGENTS: &[&str] = &[
+    "oracle",
+    "random",
+    "hlpo-plan",
+    "hlpo-map",
+    "planning",
+    "hlpo",
+    "2rl",
+    "e2e-rl",
+];
+
+/// The trained policies (`--policy SKILL=RUN`) an agent needs.
+pub fn policies_needed(name: &str) -> &'static [&'static str] {
+    match name {
+        "hlpo" => &["pointnav", "explore", "reacher"],
+        "2rl" => &["explore", "reacher"],
+        "e2e-rl" => &["e2e"],
+        _ => &[],
+    }
+}
 
 pub fn make(name: &str, seed: u64, episode: &str, ctx: &AgentContext) -> Option<Box<dyn Agent>> {
     use crate::hlpo_agent::{Hlpo, HlpoParams, Variant};
@@ -294,6 +317,27 @@ pub fn make(name: &str, seed: u64, episode: &str, ctx: &AgentContext) -> Option<
         "hlpo-plan" => Some(hlpo(Variant::Plan)),
         "hlpo-map" => Some(hlpo(Variant::Map)),
         "planning" => Some(hlpo(Variant::Planning)),
+        "hlpo" | "2rl" | "e2e-rl" => {
+            let need = policies_needed(name);
+            if !need.iter().all(|k| ctx.policies.contains_key(*k)) {
+                return None;
+            }
+            if name == "e2e-rl" {
+                return Some(Box::new(crate::rl::policy::E2eRl::new(
+                    ctx.policies["e2e"].clone(),
+                    seed,
+                    episode,
+                )));
+            }
+            let variant = if name == "hlpo" {
+                Variant::Plan
+            } else {
+                Variant::Planning
+            };
+            let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
+            h.use_policies(name, ctx.policies.clone(), seed, episode);
+            Some(Box::new(h))
+        }
         _ => None,
     }
 }

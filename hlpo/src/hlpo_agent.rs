@@ -100,6 +100,13 @@ pub struct Hlpo {
     explored: Vec<bool>,
     last: Option<(MapPose, Action)>,
     collisions: usize,
+    /// Trained skills (the `hlpo` and `2rl` agents), by skill name, with
+    /// the seed and episode their sampling is keyed by.
+    policies: Option<(
+        std::collections::BTreeMap<String, Arc<crate::rl::policy::LoadedPolicy>>,
+        u64,
+        String,
+    )>,
 }
 
 impl Hlpo {
@@ -122,7 +129,29 @@ impl Hlpo {
             explored: Vec::new(),
             last: None,
             collisions: 0,
+            policies: None,
         }
+    }
+
+    /// Runs the trained skills in `policies` in place of the classical
+    /// ones (those missing stay classical).
+    pub fn use_policies(
+        &mut self,
+        name: &str,
+        policies: std::collections::BTreeMap<String, Arc<crate::rl::policy::LoadedPolicy>>,
+        seed: u64,
+        episode: &str,
+    ) {
+        self.name = name.into();
+        self.policies = Some((policies, seed, episode.into()));
+    }
+
+    fn trained(&self, skill: &str, room: Option<StartFrameRoom>) -> Option<Box<dyn Skill>> {
+        let (p, seed, episode) = self.policies.as_ref()?;
+        let policy = p.get(skill)?.clone();
+        Some(Box::new(crate::rl::policy::RlSkill::new(
+            policy, room, *seed, episode,
+        )))
     }
 
     /// The cameras these agents read (also what a test sets up).
@@ -137,6 +166,16 @@ impl Hlpo {
     fn enter(&mut self, phase: Phase) {
         self.phase = phase;
         self.shared.forget_plan();
+        let trained = match phase {
+            Phase::PointNav(k) => self.trained("pointnav", Some(self.rooms[k].clone())),
+            Phase::Explore(_) | Phase::Global => self.trained("explore", None),
+            Phase::Reach => self.trained("reacher", None),
+            Phase::Start | Phase::Spin(_) => None,
+        };
+        if trained.is_some() {
+            self.skill = trained;
+            return;
+        }
         self.skill = match phase {
             Phase::Start | Phase::Spin(_) => None,
             Phase::PointNav(k) => Some(Box::new(PointNav::new(
@@ -232,7 +271,7 @@ impl Hlpo {
         None
     }
 
-    fn decide_action(&mut self, env: &Env, pose: MapPose, turn: f64) -> Action {
+    fn decide_action(&mut self, env: &Env, obs: &Observation, pose: MapPose, turn: f64) -> Action {
         let category = self.category.clone();
         for _ in 0..4 {
             if self.phase != Phase::Reach && !self.shared.map.goal.is_empty() {
@@ -270,7 +309,12 @@ impl Hlpo {
                     return Action::TurnLeft;
                 }
                 _ => {
-                    let input = SkillInput { env, pose, turn };
+                    let input = SkillInput {
+                        env,
+                        pose,
+                        turn,
+                        obs: Some(obs),
+                    };
                     let Some(skill) = self.skill.as_mut() else {
                         self.enter(Phase::Global);
                         continue;
@@ -297,6 +341,9 @@ impl Agent for Hlpo {
     }
 
     fn sensors(&self) -> SensorSuite {
+        if self.policies.is_some() {
+            return crate::rl::policy::rl_sensors();
+        }
         let mut s = SensorSuite::objectnav(128, 96, 0.88);
         s.rgb = None;
         s
@@ -334,7 +381,7 @@ impl Agent for Hlpo {
         {
             self.shared.reached.push(pose.at());
         }
-        let mut action = self.decide_action(env, pose, turn);
+        let mut action = self.decide_action(env, obs, pose, turn);
         if collided && action == Action::MoveForward {
             // Not the same step into the same wall: turn first (sides
             // alternate so a corner is left either way).

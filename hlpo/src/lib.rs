@@ -10,6 +10,7 @@ pub mod noise;
 pub mod picture;
 pub mod raycast;
 pub mod record;
+pub mod rl;
 pub mod scene;
 pub mod sensors;
 pub mod sim;

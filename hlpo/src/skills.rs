@@ -16,6 +16,8 @@ pub struct SkillInput<'a> {
     pub pose: MapPose,
     /// The turn action's angle (radians).
     pub turn: f64,
+    /// This step's observation (the RL skills' network input).
+    pub obs: Option<&'a crate::sensors::Observation>,
 }
 
 /// How a skill ended.

@@ -25,6 +25,55 @@ struct Cli {
 enum Command {
     /// Run agents on a dataset split and report habitat-lab's measures.
     Eval(EvalArgs),
+    /// Train a skill (pointnav, explore, reacher) or the E2E baseline
+    /// (e2e) with PPO / DD-PPO.
+    Train(TrainArgs),
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// pointnav, explore, reacher or e2e.
+    skill: String,
+    /// Dataset folder (ObjectNav-v1); its split's scenes are trained on.
+    #[arg(long)]
+    dataset: PathBuf,
+    #[arg(long, default_value = "train")]
+    split: String,
+    /// Where `scene_id`s are looked up; default: the dataset's parent.
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    /// cpu-small or paper.
+    #[arg(long, default_value = "cpu-small")]
+    preset: String,
+    /// The run folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Environment steps, over all workers.
+    #[arg(long, default_value_t = 100_000)]
+    steps: u64,
+    /// DD-PPO workers (threads), each with the preset's environments.
+    #[arg(long, default_value_t = 1)]
+    workers: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Continue the run in --out from its checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Checkpoint every N updates.
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
+    /// cpu or cuda (a build with `--features cuda`).
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// Environments per worker (default: the preset's).
+    #[arg(long)]
+    envs: Option<usize>,
+    /// The agent model: a URDF (default: habitat's ObjectNav agent).
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// Print the last update's metrics as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -87,6 +136,11 @@ struct EvalArgs {
     /// ranks landmarks with.
     #[arg(long)]
     room_stats: Option<PathBuf>,
+    /// A trained policy for the RL agents, as SKILL=RUN (`hlpo train`'s
+    /// run folder): pointnav, explore and reacher for `hlpo`, explore and
+    /// reacher for `2rl`, e2e for `e2e-rl`. Repeatable.
+    #[arg(long)]
+    policy: Vec<String>,
     #[arg(long)]
     json: bool,
 }
@@ -95,6 +149,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Eval(a) => eval_cmd(a),
+        Command::Train(a) => train_cmd(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -103,6 +158,105 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn scenes_dir_for(dataset: &std::path::Path, scenes: &Option<PathBuf>) -> Result<PathBuf> {
+    Ok(match scenes {
+        Some(d) => d.clone(),
+        None => dataset
+            .canonicalize()
+            .with_context(|| format!("{}: cannot open", dataset.display()))?
+            .parent()
+            .map(|p| p.to_owned())
+            .unwrap_or_else(|| PathBuf::from(".")),
+    })
+}
+
+fn train_cmd(a: TrainArgs) -> Result<()> {
+    use hlpo::rl::{presets, tasks, train};
+    let skill: presets::Skill = a.skill.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+    let Some(mut preset) = presets::preset(&a.preset, skill) else {
+        bail!(
+            "--preset: unknown preset `{}` (known: {})",
+            a.preset,
+            presets::PRESETS.join(", ")
+        );
+    };
+    if let Some(n) = a.envs {
+        preset.envs = n;
+    }
+    let device_kind = match a.device.as_str() {
+        "cpu" => train::DeviceKind::Cpu,
+        "cuda" => train::DeviceKind::Cuda,
+        other => bail!("--device: `{other}` is neither cpu nor cuda"),
+    };
+    let device = train::device(device_kind).map_err(|e| anyhow::anyhow!(e))?;
+    let agent_model = match &a.urdf {
+        Some(p) => landmarks::agent::Agent::from_urdf(p, None)?,
+        None => landmarks::agent::Agent::default(),
+    };
+    let scenes_dir = scenes_dir_for(&a.dataset, &a.scenes)?;
+    let data = train::load_data(&a.dataset, &a.split, &scenes_dir, &agent_model, skill)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.dataset.display()))?;
+    let config = train::TrainConfig {
+        task: tasks::TaskParams::for_skill(skill),
+        preset,
+        workers: a.workers,
+        seed: a.seed,
+        steps: a.steps,
+        checkpoint_every: a.checkpoint_every,
+        window: 100,
+    };
+    let per_update = (config.workers * config.preset.envs * config.preset.ppo.rollout) as u64;
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(a.steps)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
+        )
+        .expect("template"),
+    );
+    bar.set_prefix(skill.name());
+    let opts = train::RunOptions {
+        config,
+        out: a.out.clone(),
+        resume: a.resume,
+        device,
+    };
+    let mut last = None;
+    let t = train::run(opts, std::sync::Arc::new(data), &mut |m| {
+        bar.set_position(m.env_steps);
+        bar.set_message(format!(
+            "success {:.2} SPL {:.2} reward {:.2}",
+            m.success, m.spl, m.reward
+        ));
+        if !bar.is_hidden() {
+            return;
+        }
+        if m.update % 10 == 0 {
+            eprintln!(
+                "update {} ({} steps): success {:.3} SPL {:.3} distance {:.2} area {:.1} reward {:.2}, {:.0} env steps/s",
+                m.update, m.env_steps, m.success, m.spl, m.distance_to_goal, m.area_m2, m.reward,
+                m.env_steps_per_s.unwrap_or(0.0)
+            );
+        }
+        last = Some(m.clone());
+    })?;
+    bar.finish_and_clear();
+    let _ = per_update;
+    let m = t.history.last().cloned().or(last);
+    if a.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else if let Some(m) = m {
+        eprintln!(
+            "{}: {} updates, {} steps: success {:.3} SPL {:.3} distance to goal {:.2} m, area {:.1} m² → {}",
+            skill.name(), m.update, m.env_steps, m.success, m.spl, m.distance_to_goal, m.area_m2, a.out.display()
+        );
+    }
+    Ok(())
 }
 
 fn eval_cmd(a: EvalArgs) -> Result<()> {
@@ -122,6 +276,24 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             }
             None => None,
         },
+        policies: {
+            let mut m = std::collections::BTreeMap::new();
+            for spec in &a.policy {
+                let Some((skill, run)) = spec.split_once('=') else {
+                    bail!("--policy `{spec}`: expected SKILL=RUN");
+                };
+                let loaded = hlpo::rl::policy::LoadedPolicy::load(std::path::Path::new(run))
+                    .map_err(|e| anyhow::anyhow!("--policy {spec}: {e}"))?;
+                if loaded.skill().name() != skill {
+                    bail!(
+                        "--policy {spec}: that run trained {}, not {skill}",
+                        loaded.skill().name()
+                    );
+                }
+                m.insert(skill.to_string(), std::sync::Arc::new(loaded));
+            }
+            m
+        },
     };
     let modes: Vec<String> = a
         .semantic
@@ -134,6 +306,21 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         }
     }
     for n in &names {
+        let missing: Vec<&str> = hlpo::agents::policies_needed(n)
+            .iter()
+            .copied()
+            .filter(|k| !ctx.policies.contains_key(*k))
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "--agent {n} needs trained policies: pass --policy {}",
+                missing
+                    .iter()
+                    .map(|k| format!("{k}=RUN"))
+                    .collect::<Vec<_>>()
+                    .join(" --policy ")
+            );
+        }
         if hlpo::agents::make(n, 0, "", &ctx).is_none() {
             bail!(
                 "--agent: unknown agent `{n}` (known: {})",

@@ -1,0 +1,20 @@
+#![no_main]
+//! Any bytes as a training checkpoint's `state.json` (and a run's
+//! `config.json`): parsing and validation must return, never panic.
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let _ = serde_json::from_slice::<hlpo::rl::train::TrainConfig>(data);
+    let skill = hlpo::rl::presets::Skill::Explore;
+    let preset = hlpo::rl::presets::preset("cpu-small", skill).unwrap();
+    let config = hlpo::rl::train::TrainConfig {
+        task: hlpo::rl::tasks::TaskParams::for_skill(skill),
+        preset,
+        workers: 1,
+        seed: 0,
+        steps: 1,
+        checkpoint_every: 1,
+        window: 100,
+    };
+    let _ = hlpo::rl::train::Checkpoint::parse(data, &config, 2, 3);
+});

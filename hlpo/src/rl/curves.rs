@@ -1,0 +1,98 @@
+//! Training curves as the paper's Figs 5–7 show them: a metric against
+//! environment steps (PointNav SPL, GoalReacher distance to goal, Explore
+//! area), one PNG per run.
+
+use super::presets::Skill;
+use super::train::Metrics;
+use image::{Rgb, RgbImage};
+use landmarks::font;
+
+/// The metrics a skill's figure shows: (label, value, colour).
+fn series(skill: Skill) -> Vec<(&'static str, fn(&Metrics) -> f64, [u8; 3])> {
+    match skill {
+        Skill::PointNav | Skill::E2e => vec![
+            ("SPL", |m| m.spl, [200, 40, 40]),
+            ("SUCCESS", |m| m.success, [40, 90, 200]),
+        ],
+        Skill::Reacher => vec![
+            (
+                "DISTANCE TO GOAL (M)",
+                |m| m.distance_to_goal,
+                [200, 40, 40],
+            ),
+            ("SUCCESS", |m| m.success, [40, 90, 200]),
+        ],
+        Skill::Explore => vec![("AREA SEEN (M2)", |m| m.area_m2, [200, 40, 40])],
+    }
+}
+
+fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: [u8; 3]) {
+    let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
+    for k in 0..=n {
+        let s = k as f64 / n as f64;
+        let x = (a.0 + s * (b.0 - a.0)).round() as i64;
+        let y = (a.1 + s * (b.1 - a.1)).round() as i64;
+        for (dx, dy) in [(0, 0), (1, 0), (0, 1)] {
+            let (px, py) = (x + dx, y + dy);
+            if px >= 0 && py >= 0 && (px as u32) < img.width() && (py as u32) < img.height() {
+                img.put_pixel(px as u32, py as u32, Rgb(c));
+            }
+        }
+    }
+}
+
+/// One panel per series, stacked, against environment steps.
+pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
+    let s = series(skill);
+    let (w, ph) = (720u32, 260u32);
+    let mut img = RgbImage::from_pixel(w, ph * s.len() as u32, Rgb([255, 255, 255]));
+    let max_x = rows.last().map(|m| m.env_steps).unwrap_or(1).max(1) as f64;
+    for (k, (label, f, colour)) in s.iter().enumerate() {
+        let top = k as f64 * ph as f64;
+        let (x0, x1, y0, y1) = (70.0, w as f64 - 20.0, top + 30.0, top + ph as f64 - 40.0);
+        let values: Vec<f64> = rows.iter().map(f).collect();
+        let hi = values.iter().copied().fold(0.0f64, f64::max);
+        let hi = if hi <= 1.0 { 1.0 } else { hi.ceil() };
+        let axis = [90, 90, 90];
+        line(&mut img, (x0, y1), (x1, y1), axis);
+        line(&mut img, (x0, y0), (x0, y1), axis);
+        for q in 0..=4 {
+            let v = hi * q as f64 / 4.0;
+            let y = y1 - (y1 - y0) * q as f64 / 4.0;
+            line(&mut img, (x0 - 5.0, y), (x0, y), axis);
+            font::draw(&mut img, 8, y as i64 - 3, &format!("{v:.2}"), 1, axis);
+        }
+        for q in 0..=4 {
+            let x = x0 + (x1 - x0) * q as f64 / 4.0;
+            line(&mut img, (x, y1), (x, y1 + 5.0), axis);
+            let steps = max_x * q as f64 / 4.0;
+            let text = if steps >= 1e6 {
+                format!("{:.1}M", steps / 1e6)
+            } else {
+                format!("{:.0}K", steps / 1e3)
+            };
+            font::draw(&mut img, x as i64 - 10, (y1 + 10.0) as i64, &text, 1, axis);
+        }
+        font::draw(&mut img, x0 as i64, top as i64 + 10, label, 2, *colour);
+        font::draw(
+            &mut img,
+            (x1 - 160.0) as i64,
+            (y1 + 22.0) as i64,
+            "ENVIRONMENT STEPS",
+            1,
+            axis,
+        );
+        let to_px = |m: &Metrics, v: f64| {
+            (
+                x0 + (x1 - x0) * m.env_steps as f64 / max_x,
+                y1 - (y1 - y0) * (v / hi).clamp(0.0, 1.0),
+            )
+        };
+        for pair in rows.windows(2) {
+            let a = to_px(&pair[0], f(&pair[0]));
+            let b = to_px(&pair[1], f(&pair[1]));
+            line(&mut img, a, b, *colour);
+        }
+    }
+    img
+}

@@ -1,0 +1,12 @@
+//! Reinforcement learning for HLPO's skills and the RL baselines: the
+//! networks, PPO, the skill tasks and their rewards, and the DD-PPO
+//! trainer (`hlpo train`).
+
+pub mod curves;
+pub mod flat;
+pub mod nets;
+pub mod policy;
+pub mod ppo;
+pub mod presets;
+pub mod tasks;
+pub mod train;

@@ -1,0 +1,988 @@
+//! The PPO / DD-PPO trainer. Workers each own their environments and a
+//! replica of the network; every mini-batch they compute gradients, average
+//! them (all-reduce, mean, summed in rank order so every replica gets the
+//! same bits), clip the global norm and take the same AdamW step, so the
+//! replicas stay identical. Workers are threads of one process.
+//!
+//! A run folder holds `config.json`, `metrics.jsonl`/`metrics.csv` (one
+//! row per update), `curves.png`, `model.bpk` (burn record of the latest
+//! parameters) and `checkpoint/` (model, optimiser moments, every
+//! environment's state, generator states and the metrics window),
+//! replaced atomically every `checkpoint_every` updates; `--resume`
+//! continues from it to the numbers an uninterrupted run gives.
+
+use super::flat;
+use super::nets::{Inputs, Policy};
+use super::ppo::{self, AdamW, LossTargets};
+use super::presets::{Preset, Skill};
+use super::tasks::{self, EpisodeStats, TaskData, TaskEnv, TaskParams, TaskState};
+use crate::sim::Action;
+use burn::module::Module;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use export::Rng;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Barrier, Mutex};
+use std::time::Instant;
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainConfig {
+    pub preset: Preset,
+    pub task: TaskParams,
+    pub workers: usize,
+    pub seed: u64,
+    /// Environment steps to train for, over all workers.
+    pub steps: u64,
+    pub checkpoint_every: usize,
+    /// Finished episodes the logged means are taken over.
+    pub window: usize,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeviceKind {
+    Cpu,
+    Cuda,
+}
+
+pub fn device(kind: DeviceKind) -> Result<Device, String> {
+    match kind {
+        DeviceKind::Cpu => Ok(Device::flex()),
+        #[cfg(feature = "cuda")]
+        DeviceKind::Cuda => Ok(Device::cuda(0)),
+        #[cfg(not(feature = "cuda"))]
+        DeviceKind::Cuda => {
+            Err("this hlpo was built without CUDA (cargo build --features cuda)".into())
+        }
+    }
+}
+
+/// burn-autodiff 0.22.1 deadlocks when one thread builds a graph while
+/// another runs `backward` (its graph registry's locks are taken in
+/// opposite orders), so the workers' autodiff work is serialised; their
+/// rollouts still run side by side.
+static AUTODIFF: Mutex<()> = Mutex::new(());
+
+fn autodiff_lock() -> std::sync::MutexGuard<'static, ()> {
+    AUTODIFF.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Sum in rank order, then divide: every worker computes the same bits.
+pub struct AllReduce {
+    workers: usize,
+    barrier: Barrier,
+    slots: Mutex<Vec<Vec<f32>>>,
+}
+
+impl AllReduce {
+    pub fn new(workers: usize) -> AllReduce {
+        AllReduce {
+            workers,
+            barrier: Barrier::new(workers),
+            slots: Mutex::new(vec![Vec::new(); workers]),
+        }
+    }
+
+    pub fn mean(&self, rank: usize, v: Vec<f32>) -> Vec<f32> {
+        if self.workers == 1 {
+            return v;
+        }
+        self.slots.lock().unwrap()[rank] = v;
+        self.barrier.wait();
+        let out = {
+            let slots = self.slots.lock().unwrap();
+            let mut sum = slots[0].clone();
+            for s in &slots[1..] {
+                for (a, b) in sum.iter_mut().zip(s) {
+                    *a += b;
+                }
+            }
+            let k = 1.0 / self.workers as f32;
+            sum.iter_mut().for_each(|x| *x *= k);
+            sum
+        };
+        // Nobody overwrites a slot before everyone has read them all.
+        self.barrier.wait();
+        out
+    }
+}
+
+/// One worker: its environments, its replica, the inputs of the next step.
+pub struct Worker {
+    pub rank: usize,
+    pub envs: Vec<TaskEnv>,
+    rng: Rng,
+    pub model: Policy,
+    pub params: Vec<f32>,
+    pub opt: AdamW,
+    frames: Vec<f32>,
+    vectors: Vec<f32>,
+    prev_actions: Vec<i64>,
+    masks: Vec<f32>,
+    categories: Vec<i64>,
+    pub state: Vec<f32>,
+    device: Device,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct WorkerState {
+    rng: u64,
+    envs: Vec<TaskState>,
+    masks: Vec<f32>,
+    rnn_state: Vec<f32>,
+}
+
+/// What one worker's update reports.
+#[derive(Default)]
+pub struct UpdateReport {
+    pub episodes: Vec<EpisodeStats>,
+    pub action_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub grad_norm: f64,
+    pub rollout_s: f64,
+    pub update_s: f64,
+}
+
+struct Rollout {
+    frames: Vec<f32>,
+    vectors: Vec<f32>,
+    prev_actions: Vec<i64>,
+    categories: Vec<i64>,
+    masks: Vec<f32>,
+    actions: Vec<i64>,
+    log_probs: Vec<f32>,
+    values: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<bool>,
+    state0: Vec<f32>,
+}
+
+fn category_index(name: &str) -> i64 {
+    scene::vocab::OBJECTNAV_CATEGORIES
+        .iter()
+        .position(|(c, _)| *c == name)
+        .unwrap_or(0) as i64
+}
+
+impl Worker {
+    fn fill_inputs(&mut self, preset: &Preset) {
+        self.frames.clear();
+        self.vectors.clear();
+        self.categories.clear();
+        for e in &self.envs {
+            let obs = e.observe();
+            e.encode(preset, &obs, &mut self.frames, &mut self.vectors);
+            self.categories
+                .push(category_index(&e.env.episode.object_category));
+        }
+        self.prev_actions = self.envs.iter().map(|e| e.prev_action).collect();
+    }
+
+    fn inputs(
+        preset: &Preset,
+        device: &Device,
+        frames: Vec<f32>,
+        vectors: Vec<f32>,
+        prev: Vec<i64>,
+        categories: Vec<i64>,
+        masks: Vec<f32>,
+        steps: usize,
+        envs: usize,
+    ) -> Inputs {
+        let c = &preset.net;
+        let rows = steps * envs;
+        Inputs {
+            frames: Tensor::from_data(
+                TensorData::new(frames, [rows, c.channels, c.height, c.width]),
+                device,
+            ),
+            vectors: Tensor::from_data(TensorData::new(vectors, [rows, c.vector_inputs]), device),
+            prev_actions: Tensor::<2, Int>::from_data(TensorData::new(prev, [rows, 1]), device),
+            categories: (c.categories > 0).then(|| {
+                Tensor::<2, Int>::from_data(TensorData::new(categories, [rows, 1]), device)
+            }),
+            masks: Tensor::from_data(TensorData::new(masks, [steps, envs]), device),
+            steps,
+            envs,
+        }
+    }
+
+    fn rollout(
+        &mut self,
+        preset: &Preset,
+        episodes: &mut Vec<EpisodeStats>,
+    ) -> (Rollout, Vec<f32>) {
+        let n = self.envs.len();
+        let t_len = preset.ppo.rollout;
+        let s = preset.net.state_size();
+        let (plain, device) = {
+            let _guard = autodiff_lock();
+            (self.model.valid(), plain_device(&self.device))
+        };
+        let mut r = Rollout {
+            frames: Vec::with_capacity(t_len * n * preset.net.frame_size()),
+            vectors: Vec::new(),
+            prev_actions: Vec::new(),
+            categories: Vec::new(),
+            masks: Vec::new(),
+            actions: Vec::new(),
+            log_probs: Vec::new(),
+            values: Vec::new(),
+            rewards: Vec::new(),
+            dones: Vec::new(),
+            state0: self.state.clone(),
+        };
+        for _ in 0..t_len {
+            let inputs = Self::inputs(
+                preset,
+                &device,
+                self.frames.clone(),
+                self.vectors.clone(),
+                self.prev_actions.clone(),
+                self.categories.clone(),
+                self.masks.clone(),
+                1,
+                n,
+            );
+            let state = Tensor::from_data(TensorData::new(self.state.clone(), [n, s]), &device);
+            let out = plain.forward(inputs, state);
+            let logits = floats(out.logits.into_data());
+            let values = floats(out.values.into_data());
+            self.state = floats(out.state.into_data());
+            let k = preset.net.actions;
+            let mut actions = Vec::with_capacity(n);
+            for e in 0..n {
+                let (a, lp) = sample_action(&logits[e * k..(e + 1) * k], &mut self.rng);
+                actions.push(a);
+                r.log_probs.push(lp);
+            }
+            r.frames.extend_from_slice(&self.frames);
+            r.vectors.extend_from_slice(&self.vectors);
+            r.prev_actions.extend_from_slice(&self.prev_actions);
+            r.categories.extend_from_slice(&self.categories);
+            r.masks.extend_from_slice(&self.masks);
+            r.actions.extend(actions.iter().map(|&a| a as i64));
+            r.values.extend(values);
+            let steps = step_envs(&mut self.envs, &actions);
+            self.frames.clear();
+            self.vectors.clear();
+            self.categories.clear();
+            for (e, (reward, stats, obs)) in steps.into_iter().enumerate() {
+                r.rewards.push(reward as f32);
+                let done = stats.is_some();
+                r.dones.push(done);
+                self.masks[e] = if done { 0.0 } else { 1.0 };
+                if let Some(st) = stats {
+                    episodes.push(st);
+                }
+                let env = &self.envs[e];
+                env.encode(preset, &obs, &mut self.frames, &mut self.vectors);
+                self.categories
+                    .push(category_index(&env.env.episode.object_category));
+            }
+            self.prev_actions = self.envs.iter().map(|e| e.prev_action).collect();
+        }
+        // The critic on the observation after the last step bootstraps GAE.
+        let inputs = Self::inputs(
+            preset,
+            &device,
+            self.frames.clone(),
+            self.vectors.clone(),
+            self.prev_actions.clone(),
+            self.categories.clone(),
+            self.masks.clone(),
+            1,
+            n,
+        );
+        let state = Tensor::from_data(TensorData::new(self.state.clone(), [n, s]), &device);
+        let next = floats(plain.forward(inputs, state).values.into_data());
+        (r, next)
+    }
+
+    /// One rollout and PPO's epochs over it.
+    pub fn iterate(&mut self, preset: &Preset, reduce: &AllReduce, run_steps: u64) -> UpdateReport {
+        for e in &mut self.envs {
+            e.run_steps = run_steps;
+        }
+        let mut report = UpdateReport::default();
+        let t0 = Instant::now();
+        let (r, next) = self.rollout(preset, &mut report.episodes);
+        report.rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let n = self.envs.len();
+        let t_len = preset.ppo.rollout;
+        let p = &preset.ppo;
+        // GAE per environment (its column of the time-major rollout).
+        let mut adv = vec![0.0f32; t_len * n];
+        let mut ret = vec![0.0f32; t_len * n];
+        for e in 0..n {
+            let col = |v: &[f32]| (0..t_len).map(|t| v[t * n + e]).collect::<Vec<f32>>();
+            let dones: Vec<bool> = (0..t_len).map(|t| r.dones[t * n + e]).collect();
+            let (a, g) = ppo::gae(
+                &col(&r.rewards),
+                &col(&r.values),
+                &dones,
+                next[e],
+                p.gamma,
+                p.lambda,
+            );
+            for t in 0..t_len {
+                adv[t * n + e] = a[t];
+                ret[t * n + e] = g[t];
+            }
+        }
+        if p.normalize_advantage {
+            let m = adv.iter().map(|&x| x as f64).sum::<f64>() / adv.len() as f64;
+            let var = adv.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / adv.len() as f64;
+            let sd = var.sqrt() + 1e-5;
+            adv.iter_mut()
+                .for_each(|x| *x = ((*x as f64 - m) / sd) as f32);
+        }
+        let f = preset.net.frame_size();
+        let v = preset.net.vector_inputs;
+        let s = preset.net.state_size();
+        let per = n / p.minibatches.max(1);
+        let mut batches = 0.0;
+        for _ in 0..p.epochs {
+            let mut order: Vec<usize> = (0..n).collect();
+            for i in (1..n).rev() {
+                order.swap(i, self.rng.below(i + 1));
+            }
+            for mb in 0..p.minibatches {
+                let envs = &order[mb * per..(mb + 1) * per];
+                let rows: Vec<usize> = (0..t_len)
+                    .flat_map(|t| envs.iter().map(move |&e| t * n + e))
+                    .collect();
+                let gather_f = |src: &[f32], w: usize| {
+                    let mut out = Vec::with_capacity(rows.len() * w);
+                    for &i in &rows {
+                        out.extend_from_slice(&src[i * w..(i + 1) * w]);
+                    }
+                    out
+                };
+                let gather_i = |src: &[i64]| rows.iter().map(|&i| src[i]).collect::<Vec<i64>>();
+                let d = &self.device;
+                // Every autodiff tensor of the step lives and dies inside
+                // the lock (declared first, it is dropped last).
+                let g = {
+                    let _guard = autodiff_lock();
+                    let inputs = Self::inputs(
+                        preset,
+                        d,
+                        gather_f(&r.frames, f),
+                        gather_f(&r.vectors, v),
+                        gather_i(&r.prev_actions),
+                        gather_i(&r.categories),
+                        gather_f(&r.masks, 1),
+                        t_len,
+                        envs.len(),
+                    );
+                    let mut state0 = Vec::with_capacity(envs.len() * s);
+                    for &e in envs {
+                        state0.extend_from_slice(&r.state0[e * s..(e + 1) * s]);
+                    }
+                    let state = Tensor::from_data(TensorData::new(state0, [envs.len(), s]), d);
+                    let out = self.model.forward(inputs, state);
+                    let k = rows.len();
+                    let one = |x: Vec<f32>| Tensor::<1>::from_data(TensorData::new(x, [k]), d);
+                    let targets = LossTargets {
+                        actions: Tensor::<2, Int>::from_data(
+                            TensorData::new(gather_i(&r.actions), [k, 1]),
+                            d,
+                        ),
+                        old_log_probs: one(gather_f(&r.log_probs, 1)),
+                        old_values: one(gather_f(&r.values, 1)),
+                        advantages: one(gather_f(&adv, 1)),
+                        returns: one(gather_f(&ret, 1)),
+                    };
+                    let loss = ppo::ppo_loss(out.logits, out.values, &targets, p);
+                    let grads = loss.total.backward();
+                    let g = flat::grads(&self.model, &grads);
+                    report.action_loss += loss.action.into_scalar::<f32>() as f64;
+                    report.value_loss += loss.value.into_scalar::<f32>() as f64;
+                    report.entropy += loss.entropy.into_scalar::<f32>() as f64;
+                    g
+                };
+                let mut g = reduce.mean(self.rank, g);
+                report.grad_norm += ppo::clip_global_norm(&mut g, p.max_grad_norm) as f64;
+                self.opt.update(&mut self.params, &g, p.lr);
+                {
+                    let _guard = autodiff_lock();
+                    self.model = flat::load(self.model.clone(), &self.params);
+                }
+                batches += 1.0;
+            }
+        }
+        report.action_loss /= batches;
+        report.value_loss /= batches;
+        report.entropy /= batches;
+        report.grad_norm /= batches;
+        report.update_s = t1.elapsed().as_secs_f64();
+        report
+    }
+}
+
+fn plain_device(d: &Device) -> Device {
+    // The rollout needs no graph: the model's `valid()` copy lives on the
+    // device without autodiff.
+    let t = Tensor::<1>::zeros([1], d);
+    t.without_autodiff().device()
+}
+
+fn floats(data: TensorData) -> Vec<f32> {
+    data.as_slice::<f32>().expect("f32 outputs").to_vec()
+}
+
+/// Draws from the softmax of `logits`; returns the action and its
+/// log-probability.
+pub fn sample_action(logits: &[f32], rng: &mut Rng) -> (Action, f32) {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
+    let exps: Vec<f64> = logits.iter().map(|&l| (l as f64 - m).exp()).collect();
+    let z: f64 = exps.iter().sum();
+    let u = rng.f64() * z;
+    let mut acc = 0.0;
+    let mut pick = exps.len() - 1;
+    for (i, e) in exps.iter().enumerate() {
+        acc += e;
+        if u < acc {
+            pick = i;
+            break;
+        }
+    }
+    let lp = (logits[pick] as f64 - m - z.ln()) as f32;
+    (ACTIONS[pick], lp)
+}
+
+pub const ACTIONS: [Action; 4] = [
+    Action::Stop,
+    Action::MoveForward,
+    Action::TurnLeft,
+    Action::TurnRight,
+];
+
+fn step_envs(
+    envs: &mut [TaskEnv],
+    actions: &[Action],
+) -> Vec<(f64, Option<EpisodeStats>, crate::sensors::Observation)> {
+    use rayon::prelude::*;
+    envs.par_iter_mut()
+        .zip(actions.par_iter())
+        .map(|(e, &a)| e.step(a))
+        .collect()
+}
+
+/// One row of `metrics.jsonl`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Metrics {
+    pub update: usize,
+    pub env_steps: u64,
+    pub episodes: usize,
+    /// Means over the last `window` finished episodes.
+    pub reward: f64,
+    pub success: f64,
+    pub spl: f64,
+    pub soft_spl: f64,
+    pub distance_to_goal: f64,
+    pub area_m2: f64,
+    pub episode_steps: f64,
+    pub collisions: f64,
+    pub action_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub grad_norm: f64,
+    /// Timings vary run to run; `metrics.jsonl` without them is
+    /// reproducible (`--resume` included).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub env_steps_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub update_samples_per_s: Option<f64>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    update: usize,
+    env_steps: u64,
+    episodes: usize,
+    window: VecDeque<EpisodeStats>,
+    workers: Vec<WorkerState>,
+}
+
+impl Checkpoint {
+    /// Reads `state.json` and checks it fits `config` and data of
+    /// `scenes` scenes and `tasks` episodes (every length and index the
+    /// restore will use), so a damaged file is an error, not a panic.
+    pub fn parse(
+        bytes: &[u8],
+        config: &TrainConfig,
+        scenes: usize,
+        tasks: usize,
+    ) -> Result<Checkpoint, String> {
+        let ck: Checkpoint = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+        let p = &config.preset;
+        if ck.workers.len() != config.workers {
+            return Err(format!(
+                "{} workers saved, {} asked for",
+                ck.workers.len(),
+                config.workers
+            ));
+        }
+        for (k, w) in ck.workers.iter().enumerate() {
+            if w.envs.len() != p.envs || w.masks.len() != p.envs {
+                return Err(format!(
+                    "worker {k}: {} environments saved, the preset has {}",
+                    w.envs.len(),
+                    p.envs
+                ));
+            }
+            if w.rnn_state.len() != p.envs * p.net.state_size() {
+                return Err(format!(
+                    "worker {k}: recurrent state of {} floats, the network needs {}",
+                    w.rnn_state.len(),
+                    p.envs * p.net.state_size()
+                ));
+            }
+            for (i, e) in w.envs.iter().enumerate() {
+                let bad = e.scene >= scenes
+                    || e.task.is_some_and(|t| t >= tasks)
+                    || !(0..=p.net.actions as i64).contains(&e.prev_action)
+                    || e.seen.len() * 64 < e.seen_cells;
+                if bad {
+                    return Err(format!("worker {k}, environment {i}: indices out of range"));
+                }
+            }
+        }
+        Ok(ck)
+    }
+}
+
+pub struct Trainer {
+    pub config: TrainConfig,
+    pub data: Arc<TaskData>,
+    pub workers: Vec<Worker>,
+    pub update: usize,
+    pub env_steps: u64,
+    episodes: usize,
+    window: VecDeque<EpisodeStats>,
+    pub history: Vec<Metrics>,
+    pub timings: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("{0}")]
+    Setup(String),
+    #[error("{path}: {why}")]
+    File { path: PathBuf, why: String },
+}
+
+fn file_err(path: &Path, why: impl std::fmt::Display) -> TrainError {
+    TrainError::File {
+        path: path.to_owned(),
+        why: why.to_string(),
+    }
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| file_err(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| file_err(path, e))
+}
+
+impl Trainer {
+    pub fn new(
+        config: TrainConfig,
+        data: Arc<TaskData>,
+        device: Device,
+    ) -> Result<Trainer, TrainError> {
+        let p = &config.preset;
+        if config.workers == 0 {
+            return Err(TrainError::Setup("--workers must be at least 1".into()));
+        }
+        if p.envs % p.ppo.minibatches.max(1) != 0 || p.envs < p.ppo.minibatches {
+            return Err(TrainError::Setup(format!(
+                "{} environments do not split into {} mini-batches",
+                p.envs, p.ppo.minibatches
+            )));
+        }
+        let camera_height = data
+            .scenes
+            .first()
+            .ok_or_else(|| TrainError::Setup("no scenes to train on".into()))?
+            .agent
+            .camera_height;
+        let sim = Arc::new(tasks::sim_config(p, &config.task, camera_height));
+        let ad = device.autodiff();
+        // burn's initialisers draw from a global generator: seeded here,
+        // once, and the replicas copy the first.
+        ad.seed(config.seed);
+        let model = flat::renumber(p.net.init(&ad));
+        let params = flat::params(&model);
+        let mut workers = Vec::new();
+        for rank in 0..config.workers {
+            let mut envs = Vec::new();
+            for i in 0..p.envs {
+                let rng = Rng::new(config.seed, &format!("{}-env-{rank}-{i}", p.skill.name()));
+                envs.push(
+                    TaskEnv::new(p.skill, config.task.clone(), sim.clone(), data.clone(), rng)
+                        .map_err(TrainError::Setup)?,
+                );
+            }
+            let mut w = Worker {
+                rank,
+                envs,
+                rng: Rng::new(config.seed, &format!("actions-{rank}")),
+                model: model.clone(),
+                params: params.clone(),
+                opt: AdamW::new(params.len(), p.ppo.adam_eps, p.ppo.weight_decay),
+                frames: Vec::new(),
+                vectors: Vec::new(),
+                prev_actions: vec![0; p.envs],
+                masks: vec![0.0; p.envs],
+                categories: Vec::new(),
+                state: vec![0.0; p.envs * p.net.state_size()],
+                device: ad.clone(),
+            };
+            w.fill_inputs(p);
+            workers.push(w);
+        }
+        Ok(Trainer {
+            config,
+            data,
+            workers,
+            update: 0,
+            env_steps: 0,
+            episodes: 0,
+            window: VecDeque::new(),
+            history: Vec::new(),
+            timings: true,
+        })
+    }
+
+    pub fn steps_per_update(&self) -> u64 {
+        (self.config.workers * self.config.preset.envs * self.config.preset.ppo.rollout) as u64
+    }
+
+    /// One update on every worker (in parallel) and its metrics row.
+    pub fn step(&mut self) -> Metrics {
+        let reduce = AllReduce::new(self.workers.len());
+        let preset = &self.config.preset;
+        let reports: Vec<UpdateReport> = if self.workers.len() == 1 {
+            vec![self.workers[0].iterate(preset, &reduce, self.env_steps)]
+        } else {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = self
+                    .workers
+                    .iter_mut()
+                    .map(|w| {
+                        let reduce = &reduce;
+                        let steps = self.env_steps;
+                        s.spawn(move || w.iterate(preset, reduce, steps))
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("worker panicked"))
+                    .collect()
+            })
+        };
+        self.update += 1;
+        self.env_steps += self.steps_per_update();
+        let k = reports.len() as f64;
+        let mean = |f: &dyn Fn(&UpdateReport) -> f64| reports.iter().map(f).sum::<f64>() / k;
+        for r in &reports {
+            for e in &r.episodes {
+                self.episodes += 1;
+                self.window.push_back(e.clone());
+                if self.window.len() > self.config.window {
+                    self.window.pop_front();
+                }
+            }
+        }
+        let w = self.window.len().max(1) as f64;
+        let wmean = |f: &dyn Fn(&EpisodeStats) -> f64| self.window.iter().map(f).sum::<f64>() / w;
+        let rollout_s = reports.iter().map(|r| r.rollout_s).fold(0.0, f64::max);
+        let update_s = reports.iter().map(|r| r.update_s).fold(0.0, f64::max);
+        let m = Metrics {
+            update: self.update,
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            reward: wmean(&|e| e.reward),
+            success: wmean(&|e| e.success),
+            spl: wmean(&|e| e.spl),
+            soft_spl: wmean(&|e| e.soft_spl),
+            distance_to_goal: wmean(&|e| e.distance_to_goal),
+            area_m2: wmean(&|e| e.area_m2),
+            episode_steps: wmean(&|e| e.steps as f64),
+            collisions: wmean(&|e| e.collisions as f64),
+            action_loss: mean(&|r| r.action_loss),
+            value_loss: mean(&|r| r.value_loss),
+            entropy: mean(&|r| r.entropy),
+            grad_norm: mean(&|r| r.grad_norm),
+            env_steps_per_s: self
+                .timings
+                .then(|| self.steps_per_update() as f64 / rollout_s.max(1e-9)),
+            update_samples_per_s: self.timings.then(|| {
+                (self.steps_per_update() as usize * preset.ppo.epochs) as f64 / update_s.max(1e-9)
+            }),
+        };
+        self.history.push(m.clone());
+        m
+    }
+
+    /// Writes `checkpoint/` atomically (into `checkpoint.tmp/`, then
+    /// swapped in) and `model.bpk`.
+    pub fn save(&self, run: &Path) -> Result<(), TrainError> {
+        let tmp = run.join("checkpoint.tmp");
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).map_err(|e| file_err(&tmp, e))?;
+        let w0 = &self.workers[0];
+        w0.model
+            .clone()
+            .save_file(tmp.join("model.bpk"))
+            .map_err(|e| file_err(&tmp.join("model.bpk"), format!("{e:?}")))?;
+        std::fs::write(tmp.join("optimizer.bin"), w0.opt.to_bytes())
+            .map_err(|e| file_err(&tmp.join("optimizer.bin"), e))?;
+        let ck = Checkpoint {
+            update: self.update,
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            window: self.window.clone(),
+            workers: self
+                .workers
+                .iter()
+                .map(|w| WorkerState {
+                    rng: w.rng.state(),
+                    envs: w.envs.iter().map(|e| e.state()).collect(),
+                    masks: w.masks.clone(),
+                    rnn_state: w.state.clone(),
+                })
+                .collect(),
+        };
+        let json = serde_json::to_vec(&ck).expect("checkpoint serialises");
+        std::fs::write(tmp.join("state.json"), json).map_err(|e| file_err(&tmp, e))?;
+        let dst = run.join("checkpoint");
+        let old = run.join("checkpoint.old");
+        let _ = std::fs::remove_dir_all(&old);
+        if dst.exists() {
+            std::fs::rename(&dst, &old).map_err(|e| file_err(&dst, e))?;
+        }
+        std::fs::rename(&tmp, &dst).map_err(|e| file_err(&dst, e))?;
+        let _ = std::fs::remove_dir_all(&old);
+        let model = std::fs::read(dst.join("model.bpk")).map_err(|e| file_err(&dst, e))?;
+        write_atomic(&run.join("model.bpk"), &model)
+    }
+
+    /// Restores the state `save` wrote (the configuration must match).
+    pub fn restore(&mut self, run: &Path) -> Result<(), TrainError> {
+        let mut dir = run.join("checkpoint");
+        if !dir.join("state.json").is_file() && run.join("checkpoint.old/state.json").is_file() {
+            // Killed between the two renames: the previous one is whole.
+            dir = run.join("checkpoint.old");
+        }
+        let state_path = dir.join("state.json");
+        let bytes = std::fs::read(&state_path).map_err(|e| file_err(&state_path, e))?;
+        let ck = Checkpoint::parse(
+            &bytes,
+            &self.config,
+            self.data.scenes.len(),
+            self.data.tasks.len(),
+        )
+        .map_err(|e| file_err(&state_path, e))?;
+        let model_path = dir.join("model.bpk");
+        let model = self.workers[0]
+            .model
+            .clone()
+            .try_load_file(&model_path)
+            .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
+        let params = flat::params(&model);
+        let opt_path = dir.join("optimizer.bin");
+        let opt_bytes = std::fs::read(&opt_path).map_err(|e| file_err(&opt_path, e))?;
+        let camera_height = self.data.scenes[0].agent.camera_height;
+        let p = &self.config.preset;
+        let sim = Arc::new(tasks::sim_config(p, &self.config.task, camera_height));
+        for (w, s) in self.workers.iter_mut().zip(&ck.workers) {
+            w.opt
+                .load_bytes(&opt_bytes)
+                .map_err(|e| file_err(&opt_path, e))?;
+            w.params = params.clone();
+            w.model = flat::load(w.model.clone(), &params);
+            w.rng = Rng::from_state(s.rng);
+            if s.envs.len() != w.envs.len() {
+                return Err(file_err(&state_path, "environment count differs"));
+            }
+            w.envs = s
+                .envs
+                .iter()
+                .map(|e| {
+                    TaskEnv::restore(
+                        p.skill,
+                        self.config.task.clone(),
+                        sim.clone(),
+                        self.data.clone(),
+                        e,
+                    )
+                })
+                .collect::<Result<_, _>>()
+                .map_err(|e| file_err(&state_path, e))?;
+            w.masks = s.masks.clone();
+            w.state = s.rnn_state.clone();
+            w.fill_inputs(p);
+        }
+        self.update = ck.update;
+        self.env_steps = ck.env_steps;
+        self.episodes = ck.episodes;
+        self.window = ck.window;
+        Ok(())
+    }
+}
+
+/// PointNav's random goals per scene level (besides landmark centres).
+pub const POINTNAV_RANDOM_GOALS: usize = 48;
+
+/// Loads the scenes (and the ObjectNav episodes, which GoalReacher and E2E
+/// need) of a dataset split.
+pub fn load_data(
+    dataset: &Path,
+    split: &str,
+    scenes_dir: &Path,
+    agent: &landmarks::agent::Agent,
+    skill: Skill,
+) -> Result<TaskData, String> {
+    let ds = crate::dataset::Dataset::read(dataset, split).map_err(|e| e.to_string())?;
+    let prepared = crate::eval::prepare(&ds, scenes_dir, agent, None).map_err(|e| e.to_string())?;
+    let mut scenes: Vec<Arc<crate::scene::SimScene>> = Vec::new();
+    for t in &prepared.tasks {
+        if !scenes.iter().any(|s| Arc::ptr_eq(s, &t.scene)) {
+            scenes.push(t.scene.clone());
+        }
+    }
+    let tasks = match skill {
+        Skill::Reacher | Skill::E2e => prepared.tasks,
+        _ => Vec::new(),
+    };
+    Ok(TaskData::new(scenes, tasks, POINTNAV_RANDOM_GOALS))
+}
+
+/// What `hlpo train` is asked to do.
+pub struct RunOptions {
+    pub config: TrainConfig,
+    pub out: PathBuf,
+    pub resume: bool,
+    pub device: Device,
+}
+
+fn jsonl(rows: &[Metrics]) -> String {
+    let mut s = String::new();
+    for m in rows {
+        let mut m = m.clone();
+        m.env_steps_per_s = None;
+        m.update_samples_per_s = None;
+        s += &serde_json::to_string(&m).expect("metrics serialise");
+        s.push('\n');
+    }
+    s
+}
+
+fn csv(rows: &[Metrics]) -> String {
+    let mut s = String::from(
+        "update,env_steps,episodes,reward,success,spl,soft_spl,distance_to_goal,area_m2,episode_steps,collisions,action_loss,value_loss,entropy,grad_norm\n",
+    );
+    for m in rows {
+        s += &format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            m.update,
+            m.env_steps,
+            m.episodes,
+            m.reward,
+            m.success,
+            m.spl,
+            m.soft_spl,
+            m.distance_to_goal,
+            m.area_m2,
+            m.episode_steps,
+            m.collisions,
+            m.action_loss,
+            m.value_loss,
+            m.entropy,
+            m.grad_norm
+        );
+    }
+    s
+}
+
+fn write_outputs(t: &Trainer, out: &Path) -> Result<(), TrainError> {
+    t.save(out)?;
+    write_atomic(&out.join("metrics.jsonl"), jsonl(&t.history).as_bytes())?;
+    write_atomic(&out.join("metrics.csv"), csv(&t.history).as_bytes())?;
+    let png =
+        landmarks::render::png_bytes(&super::curves::render(t.config.preset.skill, &t.history));
+    write_atomic(&out.join("curves.png"), &png)
+}
+
+/// Trains (or resumes) a run; `progress` sees every update's metrics.
+pub fn run(
+    opts: RunOptions,
+    data: Arc<TaskData>,
+    progress: &mut dyn FnMut(&Metrics),
+) -> Result<Trainer, TrainError> {
+    let out = &opts.out;
+    let config_path = out.join("config.json");
+    if opts.resume {
+        let bytes = std::fs::read(&config_path).map_err(|e| file_err(&config_path, e))?;
+        let saved: TrainConfig =
+            serde_json::from_slice(&bytes).map_err(|e| file_err(&config_path, e))?;
+        let same = TrainConfig {
+            steps: opts.config.steps,
+            ..saved.clone()
+        };
+        if same != opts.config {
+            return Err(file_err(
+                &config_path,
+                "the run was started with other settings (only --steps may change on --resume)",
+            ));
+        }
+    } else if config_path.exists() {
+        return Err(file_err(
+            out,
+            "already holds a run: pass --resume to continue it, or another --out",
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| file_err(out, e))?;
+    let mut t = Trainer::new(opts.config.clone(), data, opts.device)?;
+    if opts.resume {
+        t.restore(out)?;
+        let path = out.join("metrics.jsonl");
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        for line in text.lines() {
+            let m: Metrics = serde_json::from_str(line).map_err(|e| file_err(&path, e))?;
+            if m.update <= t.update {
+                t.history.push(m);
+            }
+        }
+    }
+    write_atomic(
+        &config_path,
+        &serde_json::to_vec_pretty(&opts.config).expect("config serialises"),
+    )?;
+    let every = opts.config.checkpoint_every.max(1);
+    let mut throughput = String::new();
+    while t.env_steps < opts.config.steps {
+        let m = t.step();
+        throughput += &format!(
+            "{{\"update\":{},\"env_steps_per_s\":{:.1},\"update_samples_per_s\":{:.1}}}\n",
+            m.update,
+            m.env_steps_per_s.unwrap_or(0.0),
+            m.update_samples_per_s.unwrap_or(0.0)
+        );
+        progress(&m);
+        if t.update % every == 0 {
+            write_outputs(&t, out)?;
+        }
+    }
+    write_outputs(&t, out)?;
+    let path = out.join("throughput.jsonl");
+    let mut old = std::fs::read_to_string(&path).unwrap_or_default();
+    old += &throughput;
+    write_atomic(&path, old.as_bytes())?;
+    Ok(t)
+}

@@ -1,0 +1,422 @@
+//! The trainer: skill rewards worked out by hand in the box room, DD-PPO
+//! replicas that stay identical, resuming to the numbers of an
+//! uninterrupted run, byte-identical runs per seed, and bad input.
+
+mod common;
+
+use hlpo::rl::presets::{self, Skill};
+use hlpo::rl::tasks::{TaskData, TaskEnv, TaskParams, TaskState};
+use hlpo::rl::train::{self, RunOptions, TrainConfig, Trainer};
+use hlpo::scene::SimScene;
+use hlpo::sim::Action;
+use std::path::Path;
+use std::sync::Arc;
+
+fn box_data(dir: &Path) -> Arc<TaskData> {
+    let folder = common::box_room(dir);
+    let scene = SimScene::load(&folder, &landmarks::agent::Agent::default()).unwrap();
+    Arc::new(TaskData::new(vec![Arc::new(scene)], Vec::new(), 4))
+}
+
+/// A point-goal state in the box room: start and position (x, z), facing
+/// +X (yaw −90°), goal at `goal`.
+fn pointnav_state(at: [f64; 2], goal: [f64; 2]) -> TaskState {
+    TaskState {
+        rng: 1,
+        scene: 0,
+        task: None,
+        start: [at[0], 0.0, at[1]],
+        start_rotation: export::yaw_rotation(-std::f64::consts::FRAC_PI_2),
+        goal: [goal[0], 0.0, goal[1]],
+        position: [at[0], 0.0, at[1]],
+        yaw: -std::f64::consts::FRAC_PI_2,
+        steps: 0,
+        collisions: 0,
+        path_length: 0.0,
+        start_distance: (goal[0] - at[0]).hypot(goal[1] - at[1]),
+        reward: 0.0,
+        seen: Vec::new(),
+        seen_cells: 0,
+        prev_action: 0,
+    }
+}
+
+fn small(skill: Skill) -> presets::Preset {
+    let mut p = presets::preset("cpu-small", skill).unwrap();
+    p.envs = 2;
+    p.ppo.rollout = 8;
+    p
+}
+
+fn env_for(data: &Arc<TaskData>, skill: Skill, s: &TaskState) -> TaskEnv {
+    let p = small(skill);
+    let params = TaskParams::for_skill(skill);
+    let cam = data.scenes[0].agent.camera_height;
+    let sim = Arc::new(hlpo::rl::tasks::sim_config(&p, &params, cam));
+    TaskEnv::restore(skill, params, sim, data.clone(), s).unwrap()
+}
+
+#[test]
+fn pointnav_reward_is_progress_plus_success_minus_slack_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = box_data(dir.path());
+    // 4 m straight ahead of the start, in the open.
+    let mut env = env_for(
+        &data,
+        Skill::PointNav,
+        &pointnav_state([2.0, 2.0], [6.0, 2.0]),
+    );
+    let (r, done, _) = env.step(Action::MoveForward);
+    // Forward 0.25 m along the straight geodesic: 0.25 − 0.01.
+    assert!(done.is_none());
+    assert!((r - 0.24).abs() < 0.02, "{r}");
+    // Turning makes no progress: −0.01.
+    let (r, _, _) = env.step(Action::TurnLeft);
+    assert!((r + 0.01).abs() < 1e-9, "{r}");
+    // Stopping 3.75 m away ends the episode without success.
+    let (r, stats, _) = env.step(Action::Stop);
+    let stats = stats.expect("stop ends the episode");
+    assert!((r + 0.01).abs() < 1e-9, "{r}");
+    assert_eq!(stats.success, 0.0);
+    assert_eq!(stats.steps, 3);
+    // Stopping 0.3 m from the goal (< 0.36 m): +2.5.
+    let mut env = env_for(
+        &data,
+        Skill::PointNav,
+        &pointnav_state([5.7, 2.0], [6.0, 2.0]),
+    );
+    let (r, stats, _) = env.step(Action::Stop);
+    assert!((r - 2.49).abs() < 1e-6, "{r}");
+    let stats = stats.unwrap();
+    assert_eq!(stats.success, 1.0);
+    assert!((stats.spl - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn explore_reward_is_new_navigable_area_seen_minus_slack() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = box_data(dir.path());
+    let nav = &data.scenes[0].nav;
+    let cell = nav.cell;
+    let navigable = nav.levels[0].navigable.iter().filter(|&&b| b).count() as f64 * cell * cell;
+    let mut s = pointnav_state([1.0, 2.0], [1.0, 2.0]);
+    s.seen = vec![0; (nav.width * nav.height).div_ceil(64)];
+    let mut env = env_for(&data, Skill::Explore, &s);
+    let mut total = 0.0;
+    let mut stats = None;
+    for k in 0..12 {
+        // Look around: twelve 30° turns see the whole 10 × 4 m room.
+        let (r, st, _) = env.step(Action::TurnLeft);
+        assert!(r >= -0.01 - 1e-9, "step {k}: {r}");
+        total += r;
+        stats = st;
+    }
+    assert!(stats.is_none());
+    let seen = total + 12.0 * 0.01;
+    // From x = 1 m the depth range (5 m) covers about half the room's
+    // navigable floor, and never more than all of it.
+    assert!(
+        seen > 0.3 * navigable && seen <= navigable + 1e-9,
+        "{seen} of {navigable}"
+    );
+    // A second look-around sees nothing new: −slack per step only.
+    for _ in 0..12 {
+        let (r, _, _) = env.step(Action::TurnLeft);
+        assert!(r < 0.01, "{r}");
+    }
+}
+
+#[test]
+fn goal_reacher_starts_see_their_goal_within_three_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let agent = landmarks::agent::Agent::default();
+    let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::Reacher).unwrap());
+    let p = small(Skill::Reacher);
+    let params = TaskParams::for_skill(Skill::Reacher);
+    let sim = Arc::new(hlpo::rl::tasks::sim_config(
+        &p,
+        &params,
+        agent.camera_height,
+    ));
+    for k in 0..10 {
+        let env = TaskEnv::new(
+            Skill::Reacher,
+            params.clone(),
+            sim.clone(),
+            data.clone(),
+            export::Rng::new(k, "reacher"),
+        )
+        .unwrap();
+        let obs = env.observe();
+        let seen = obs.goal_mask.unwrap().iter().filter(|&&b| b).count();
+        assert!(seen >= 2, "episode {k}: the goal is not in view");
+        let d = env.env.start_distance;
+        assert!((0.4..=3.2).contains(&d), "episode {k}: {d} m");
+    }
+}
+
+fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
+    let preset = small(skill);
+    let per = (workers * preset.envs * preset.ppo.rollout) as u64;
+    TrainConfig {
+        task: TaskParams::for_skill(skill),
+        preset,
+        workers,
+        seed: 3,
+        steps: updates * per,
+        checkpoint_every: 2,
+        window: 100,
+    }
+}
+
+fn pointnav_data(dir: &Path) -> Arc<TaskData> {
+    let ds = common::virtual_dataset(dir, &[4], 5);
+    Arc::new(
+        train::load_data(
+            &ds,
+            "val",
+            dir,
+            &landmarks::agent::Agent::default(),
+            Skill::PointNav,
+        )
+        .unwrap(),
+    )
+}
+
+#[test]
+fn dd_ppo_workers_keep_identical_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointnav_data(dir.path());
+    let mut t = Trainer::new(
+        config(Skill::PointNav, 2, 3),
+        data,
+        burn::tensor::Device::flex(),
+    )
+    .unwrap();
+    let start = t.workers[0].params.clone();
+    assert_eq!(start, t.workers[1].params);
+    for _ in 0..3 {
+        t.step();
+    }
+    let (a, b) = (&t.workers[0], &t.workers[1]);
+    assert_ne!(a.params, start, "the updates changed nothing");
+    assert_eq!(a.params, b.params, "replicas diverged");
+    assert_eq!(a.opt, b.opt);
+    // The model each worker runs is its parameter vector.
+    assert_eq!(hlpo::rl::flat::params(&a.model), a.params);
+    assert_eq!(hlpo::rl::flat::params(&b.model), b.params);
+    // Their environments differ (their own seeds), so without the
+    // all-reduce the replicas would not agree.
+    assert_ne!(a.envs[0].state(), b.envs[0].state());
+}
+
+fn run(dir: &Path, data: &Arc<TaskData>, updates: u64, resume: bool) -> Trainer {
+    let opts = RunOptions {
+        config: config(Skill::PointNav, 1, updates),
+        out: dir.to_owned(),
+        resume,
+        device: burn::tensor::Device::flex(),
+    };
+    train::run(opts, data.clone(), &mut |_| {}).unwrap()
+}
+
+#[test]
+fn resume_continues_to_the_numbers_of_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointnav_data(dir.path());
+    let straight = dir.path().join("straight");
+    let again = dir.path().join("again");
+    let parts = dir.path().join("parts");
+    run(&straight, &data, 4, false);
+    run(&again, &data, 4, false);
+    // Stopped after its checkpoint at update 2, with a half-written next
+    // checkpoint left behind (as by kill -9 mid-write), then resumed.
+    run(&parts, &data, 2, false);
+    std::fs::create_dir_all(parts.join("checkpoint.tmp")).unwrap();
+    std::fs::write(parts.join("checkpoint.tmp/state.json"), b"{trunc").unwrap();
+    let resumed = run(&parts, &data, 4, true);
+    assert_eq!(resumed.update, 4);
+    for f in [
+        "metrics.jsonl",
+        "metrics.csv",
+        "model.bpk",
+        "checkpoint/optimizer.bin",
+        "checkpoint/state.json",
+    ] {
+        let a = std::fs::read(straight.join(f)).unwrap();
+        assert!(
+            a == std::fs::read(again.join(f)).unwrap(),
+            "{f}: same seed, other bytes"
+        );
+        let b = std::fs::read(parts.join(f)).unwrap();
+        if a != b {
+            let (ta, tb) = (String::from_utf8_lossy(&a), String::from_utf8_lossy(&b));
+            let first = ta.lines().zip(tb.lines()).position(|(x, y)| x != y);
+            panic!(
+                "{f}: resumed run differs (first at line {first:?}):\n{}\n{}",
+                first.map(|i| ta.lines().nth(i).unwrap()).unwrap_or(""),
+                first.map(|i| tb.lines().nth(i).unwrap()).unwrap_or("")
+            );
+        }
+    }
+    let rows = std::fs::read_to_string(parts.join("metrics.jsonl")).unwrap();
+    assert_eq!(rows.lines().count(), 4);
+    assert!(parts.join("curves.png").is_file());
+}
+
+#[test]
+fn bad_runs_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointnav_data(dir.path());
+    let out = dir.path().join("run");
+    run(&out, &data, 1, false);
+    // A second fresh run into the same folder.
+    let opts = RunOptions {
+        config: config(Skill::PointNav, 1, 1),
+        out: out.clone(),
+        resume: false,
+        device: burn::tensor::Device::flex(),
+    };
+    let e = train::run(opts, data.clone(), &mut |_| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("already holds a run"), "{e}");
+    // Resuming with other settings.
+    let mut c = config(Skill::PointNav, 1, 2);
+    c.seed = 9;
+    let opts = RunOptions {
+        config: c,
+        out: out.clone(),
+        resume: true,
+        device: burn::tensor::Device::flex(),
+    };
+    let e = train::run(opts, data.clone(), &mut |_| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("config.json") && e.contains("other settings"),
+        "{e}"
+    );
+    // Resuming with no run there.
+    let opts = RunOptions {
+        config: config(Skill::PointNav, 1, 2),
+        out: dir.path().join("none"),
+        resume: true,
+        device: burn::tensor::Device::flex(),
+    };
+    let e = train::run(opts, data, &mut |_| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("none/config.json"), "{e}");
+}
+
+#[test]
+fn the_cli_names_unknown_skills_presets_and_devices() {
+    let bin = env!("CARGO_BIN_EXE_hlpo");
+    let dir = tempfile::tempdir().unwrap();
+    for (args, want) in [
+        (vec!["train", "fly"], "unknown skill"),
+        (
+            vec!["train", "pointnav", "--preset", "huge"],
+            "unknown preset",
+        ),
+        (
+            vec!["train", "pointnav", "--device", "tpu"],
+            "neither cpu nor cuda",
+        ),
+    ] {
+        let mut cmd = std::process::Command::new(bin);
+        cmd.args(&args)
+            .args(["--dataset", "nowhere", "--out"])
+            .arg(dir.path().join("r"));
+        let out = cmd.output().unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn eval_runs_trained_policies_as_the_rl_agents() {
+    let bin = env!("CARGO_BIN_EXE_hlpo");
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 6);
+    let mut policies = Vec::new();
+    for skill in ["pointnav", "explore", "reacher", "e2e"] {
+        let run = dir.path().join(format!("run-{skill}"));
+        let out = std::process::Command::new(bin)
+            .args([
+                "train",
+                skill,
+                "--split",
+                "val",
+                "--envs",
+                "2",
+                "--steps",
+                "1",
+                "--dataset",
+            ])
+            .arg(&ds)
+            .arg("--out")
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{skill}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        policies.push(format!("{skill}={}", run.display()));
+    }
+    let eval = |agents: &str, policies: &[String]| {
+        let mut cmd = std::process::Command::new(bin);
+        cmd.args([
+            "eval",
+            "--split",
+            "val",
+            "--episodes",
+            "3",
+            "--json",
+            "--agent",
+            agents,
+            "--dataset",
+        ])
+        .arg(&ds);
+        for p in policies {
+            cmd.args(["--policy", p]);
+        }
+        cmd.output().unwrap()
+    };
+    let out = eval("e2e-rl,2rl,hlpo", &policies);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for (r, name) in rows.iter().zip(["e2e-rl", "2rl", "hlpo"]) {
+        assert_eq!(r["agent"], name);
+        assert_eq!(r["episodes"], 3);
+        let steps = r["steps"].as_f64().unwrap();
+        assert!((1.0..=500.0).contains(&steps), "{name}: {steps}");
+    }
+    // The hlpo agent without its PointNav policy, and a run given as the
+    // wrong skill.
+    let out = eval("hlpo", &policies[1..]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--policy pointnav=RUN"), "{err}");
+    let wrong = vec![policies[1].replacen("explore=", "reacher=", 1)];
+    let out = eval("2rl", &wrong);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("trained explore, not reacher"),
+        "{err}"
+    );
+}
