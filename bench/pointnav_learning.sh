@@ -1,13 +1,13 @@
 #!/bin/sh
 # PointNav on the CPU: the cpu-small preset trained with PPO on the sample
 # scene (the README's main command must have built sample/), two DD-PPO
-# worker threads, 700 k environment steps. Prints the wall time and the
+# worker threads, 600 k environment steps (about 30 min here). Prints the wall time and the
 # training window's SPL / success at the start and the end, and writes
 # OUT/curves.png (SPL and success against steps, as the paper's Fig. 5).
 #   sh bench/pointnav_learning.sh [OUT] [STEPS]
 set -eu
 out=${1:-/tmp/hlpo-pointnav}
-steps=${2:-700000}
+steps=${2:-600000}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target}
 cargo build --release -q -p hlpo --bin hlpo
 rm -rf "$out"

@@ -313,7 +313,7 @@ impl Hlpo {
                         env,
                         pose,
                         turn,
-                        obs: Some(obs),
+                        obs,
                     };
                     let Some(skill) = self.skill.as_mut() else {
                         self.enter(Phase::Global);

@@ -17,7 +17,7 @@ pub struct SkillInput<'a> {
     /// The turn action's angle (radians).
     pub turn: f64,
     /// This step's observation (the RL skills' network input).
-    pub obs: Option<&'a crate::sensors::Observation>,
+    pub obs: &'a crate::sensors::Observation,
 }
 
 /// How a skill ended.

@@ -212,8 +212,18 @@ fn dd_ppo_workers_keep_identical_parameters() {
 }
 
 fn run(dir: &Path, data: &Arc<TaskData>, updates: u64, resume: bool) -> Trainer {
+    run_skill(Skill::PointNav, dir, data, updates, resume)
+}
+
+fn run_skill(
+    skill: Skill,
+    dir: &Path,
+    data: &Arc<TaskData>,
+    updates: u64,
+    resume: bool,
+) -> Trainer {
     let opts = RunOptions {
-        config: config(Skill::PointNav, 1, updates),
+        config: config(skill, 1, updates),
         out: dir.to_owned(),
         resume,
         device: burn::tensor::Device::flex(),
@@ -225,17 +235,26 @@ fn run(dir: &Path, data: &Arc<TaskData>, updates: u64, resume: bool) -> Trainer 
 fn resume_continues_to_the_numbers_of_an_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
     let data = pointnav_data(dir.path());
-    let straight = dir.path().join("straight");
-    let again = dir.path().join("again");
-    let parts = dir.path().join("parts");
-    run(&straight, &data, 4, false);
-    run(&again, &data, 4, false);
+    for skill in [Skill::PointNav, Skill::Explore] {
+        resumes_exactly(skill, &dir.path().join(skill.name()), &data);
+    }
+}
+
+fn resumes_exactly(skill: Skill, dir: &Path, data: &Arc<TaskData>) {
+    let run = |dir: &Path, data: &Arc<TaskData>, updates, resume| {
+        run_skill(skill, dir, data, updates, resume)
+    };
+    let straight = dir.join("straight");
+    let again = dir.join("again");
+    let parts = dir.join("parts");
+    run(&straight, data, 4, false);
+    run(&again, data, 4, false);
     // Stopped after its checkpoint at update 2, with a half-written next
     // checkpoint left behind (as by kill -9 mid-write), then resumed.
-    run(&parts, &data, 2, false);
+    run(&parts, data, 2, false);
     std::fs::create_dir_all(parts.join("checkpoint.tmp")).unwrap();
     std::fs::write(parts.join("checkpoint.tmp/state.json"), b"{trunc").unwrap();
-    let resumed = run(&parts, &data, 4, true);
+    let resumed = run(&parts, data, 4, true);
     assert_eq!(resumed.update, 4);
     for f in [
         "metrics.jsonl",

@@ -245,9 +245,7 @@ impl crate::skills::Skill for RlSkill {
 
     fn step(&mut self, s: &mut Shared, input: &SkillInput) -> SkillStep {
         let pose = input.pose;
-        let Some(obs) = input.obs else {
-            return SkillStep::Done(Outcome::Failed("no observation for the policy".into()));
-        };
+        let obs = input.obs;
         let category = input.env.episode.object_category.clone();
         match self.kind {
             Skill::PointNav => {

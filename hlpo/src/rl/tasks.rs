@@ -305,11 +305,14 @@ impl TaskEnv {
         Ok(t)
     }
 
+    /// Explore's seen-area bitset for a new episode (empty for the other
+    /// skills), with the first frame's floor marked.
     fn start_seen(&mut self) {
-        let n = self.data.scenes[self.scene].nav.width * self.data.scenes[self.scene].nav.height;
-        self.seen = vec![0; n.div_ceil(64)];
+        self.seen.clear();
         self.seen_cells = 0;
         if self.skill == Skill::Explore {
+            let nav = &self.data.scenes[self.scene].nav;
+            self.seen = vec![0; (nav.width * nav.height).div_ceil(64)];
             let obs = self.env.observe();
             self.mark_seen(&obs);
         }

@@ -207,6 +207,24 @@ impl Worker {
         }
     }
 
+    /// The next step's inputs (one step of every environment) and state.
+    fn current_inputs(&self, preset: &Preset, device: &Device) -> (Inputs, Tensor<2>) {
+        let n = self.envs.len();
+        let inputs = Self::inputs(
+            preset,
+            device,
+            self.frames.clone(),
+            self.vectors.clone(),
+            self.prev_actions.clone(),
+            self.categories.clone(),
+            self.masks.clone(),
+            1,
+            n,
+        );
+        let state = TensorData::new(self.state.clone(), [n, preset.net.state_size()]);
+        (inputs, Tensor::from_data(state, device))
+    }
+
     fn rollout(
         &mut self,
         preset: &Preset,
@@ -214,7 +232,6 @@ impl Worker {
     ) -> (Rollout, Vec<f32>) {
         let n = self.envs.len();
         let t_len = preset.ppo.rollout;
-        let s = preset.net.state_size();
         let (plain, device) = {
             let _guard = autodiff_lock();
             (self.model.valid(), plain_device(&self.device))
@@ -233,18 +250,7 @@ impl Worker {
             state0: self.state.clone(),
         };
         for _ in 0..t_len {
-            let inputs = Self::inputs(
-                preset,
-                &device,
-                self.frames.clone(),
-                self.vectors.clone(),
-                self.prev_actions.clone(),
-                self.categories.clone(),
-                self.masks.clone(),
-                1,
-                n,
-            );
-            let state = Tensor::from_data(TensorData::new(self.state.clone(), [n, s]), &device);
+            let (inputs, state) = self.current_inputs(preset, &device);
             let out = plain.forward(inputs, state);
             let logits = floats(out.logits.into_data());
             let values = floats(out.values.into_data());
@@ -283,18 +289,7 @@ impl Worker {
             self.prev_actions = self.envs.iter().map(|e| e.prev_action).collect();
         }
         // The critic on the observation after the last step bootstraps GAE.
-        let inputs = Self::inputs(
-            preset,
-            &device,
-            self.frames.clone(),
-            self.vectors.clone(),
-            self.prev_actions.clone(),
-            self.categories.clone(),
-            self.masks.clone(),
-            1,
-            n,
-        );
-        let state = Tensor::from_data(TensorData::new(self.state.clone(), [n, s]), &device);
+        let (inputs, state) = self.current_inputs(preset, &device);
         let next = floats(plain.forward(inputs, state).values.into_data());
         (r, next)
     }
@@ -919,6 +914,16 @@ fn write_outputs(t: &Trainer, out: &Path) -> Result<(), TrainError> {
     write_atomic(&out.join("curves.png"), &png)
 }
 
+/// Appends the timings gathered since the last checkpoint (they are not
+/// part of the reproducible metrics).
+fn append_throughput(out: &Path, rows: &mut String) -> Result<(), TrainError> {
+    let path = out.join("throughput.jsonl");
+    let mut all = std::fs::read_to_string(&path).unwrap_or_default();
+    all += rows;
+    rows.clear();
+    write_atomic(&path, all.as_bytes())
+}
+
 /// Trains (or resumes) a run; `progress` sees every update's metrics.
 pub fn run(
     opts: RunOptions,
@@ -947,8 +952,9 @@ pub fn run(
             "already holds a run: pass --resume to continue it, or another --out",
         ));
     }
-    std::fs::create_dir_all(out).map_err(|e| file_err(out, e))?;
+    // Built before the folder is made: a setup error leaves nothing.
     let mut t = Trainer::new(opts.config.clone(), data, opts.device)?;
+    std::fs::create_dir_all(out).map_err(|e| file_err(out, e))?;
     if opts.resume {
         t.restore(out)?;
         let path = out.join("metrics.jsonl");
@@ -977,12 +983,10 @@ pub fn run(
         progress(&m);
         if t.update % every == 0 {
             write_outputs(&t, out)?;
+            append_throughput(out, &mut throughput)?;
         }
     }
     write_outputs(&t, out)?;
-    let path = out.join("throughput.jsonl");
-    let mut old = std::fs::read_to_string(&path).unwrap_or_default();
-    old += &throughput;
-    write_atomic(&path, old.as_bytes())?;
+    append_throughput(out, &mut throughput)?;
     Ok(t)
 }
