@@ -382,7 +382,14 @@ impl Agent for Hlpo {
             self.shared.reached.push(pose.at());
         }
         let mut action = self.decide_action(env, obs, pose, turn);
-        if collided && action == Action::MoveForward {
+        // A trained skill chose its action seeing the collision (its
+        // network read the last action and the frame); only the classical
+        // skills get the override.
+        let trained = self
+            .skill
+            .as_ref()
+            .is_some_and(|s| s.name().ends_with("-rl"));
+        if collided && action == Action::MoveForward && !trained {
             // Not the same step into the same wall: turn first (sides
             // alternate so a corner is left either way).
             action = if self.collisions % 2 == 1 {

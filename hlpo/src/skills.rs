@@ -40,6 +40,11 @@ pub enum SkillStep {
 
 pub trait Skill: Send {
     fn name(&self) -> &'static str;
+    /// A trained policy (it sees its own collisions; the controller leaves
+    /// its actions alone).
+    fn trained(&self) -> bool {
+        false
+    }
     fn step(&mut self, shared: &mut Shared, input: &SkillInput) -> SkillStep;
 }
 

@@ -243,6 +243,10 @@ impl crate::skills::Skill for RlSkill {
         }
     }
 
+    fn trained(&self) -> bool {
+        true
+    }
+
     fn step(&mut self, s: &mut Shared, input: &SkillInput) -> SkillStep {
         let pose = input.pose;
         let obs = input.obs;
