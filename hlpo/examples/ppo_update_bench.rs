@@ -31,31 +31,18 @@ fn main() {
     let cfg = &p.net;
     let frames = rand(rows * cfg.frame_size());
     let vectors = rand(rows * cfg.vector_inputs);
-    let inputs = |d: &Device, steps: usize| Inputs {
-        frames: Tensor::from_data(
-            TensorData::new(
-                frames[..steps * n * cfg.frame_size()].to_vec(),
-                [steps * n, cfg.channels, cfg.height, cfg.width],
-            ),
+    let inputs = |d: &Device, steps: usize| {
+        Inputs::from_host(
+            cfg,
             d,
-        ),
-        vectors: Tensor::from_data(
-            TensorData::new(
-                vectors[..steps * n * cfg.vector_inputs].to_vec(),
-                [steps * n, cfg.vector_inputs],
-            ),
-            d,
-        ),
-        prev_actions: Tensor::<2, Int>::from_data(
-            TensorData::new(vec![1i64; steps * n], [steps * n, 1]),
-            d,
-        ),
-        categories: (cfg.categories > 0).then(|| {
-            Tensor::<2, Int>::from_data(TensorData::new(vec![0i64; steps * n], [steps * n, 1]), d)
-        }),
-        masks: Tensor::from_data(TensorData::new(vec![1.0f32; steps * n], [steps, n]), d),
-        steps,
-        envs: n,
+            frames[..steps * n * cfg.frame_size()].to_vec(),
+            vectors[..steps * n * cfg.vector_inputs].to_vec(),
+            vec![1; steps * n],
+            vec![0; steps * n],
+            vec![1.0; steps * n],
+            steps,
+            n,
+        )
     };
     let mut update = Vec::new();
     let mut rollout = Vec::new();

@@ -578,26 +578,30 @@ fn hlpo_agents_see_the_goal_and_stop_beside_it() {
 fn the_report_has_the_papers_table_with_both_semantic_columns() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
+    // Both semantic modes of two agents into `out` on `threads` threads.
+    let report = |out: &std::path::Path, threads: &str| {
+        hlpo(
+            &[
+                "eval",
+                "--dataset",
+                ds.to_str().unwrap(),
+                "--split",
+                "val",
+                "--agent",
+                "hlpo-plan,planning",
+                "--semantic",
+                "gt,noisy",
+                "--out",
+                out.to_str().unwrap(),
+                "--episodes",
+                "2",
+                "--json",
+            ],
+            threads,
+        )
+    };
     let out = dir.path().join("report");
-    let o = hlpo(
-        &[
-            "eval",
-            "--dataset",
-            ds.to_str().unwrap(),
-            "--split",
-            "val",
-            "--agent",
-            "hlpo-plan,planning",
-            "--semantic",
-            "gt,noisy",
-            "--out",
-            out.to_str().unwrap(),
-            "--episodes",
-            "2",
-            "--json",
-        ],
-        "2",
-    );
+    let o = report(&out, "2");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows: Vec<serde_json::Value> =
         serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
@@ -635,24 +639,7 @@ fn the_report_has_the_papers_table_with_both_semantic_columns() {
     assert!(md.contains(&line), "{line} not in {md}");
     // The same rows (decisions included) on one thread.
     let out1 = dir.path().join("report1");
-    let o = hlpo(
-        &[
-            "eval",
-            "--dataset",
-            ds.to_str().unwrap(),
-            "--split",
-            "val",
-            "--agent",
-            "hlpo-plan,planning",
-            "--semantic",
-            "gt,noisy",
-            "--out",
-            out1.to_str().unwrap(),
-            "--episodes",
-            "2",
-        ],
-        "1",
-    );
+    let o = report(&out1, "1");
     assert!(o.status.success());
     for f in [
         "episodes_hlpo-plan.jsonl",

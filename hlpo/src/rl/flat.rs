@@ -5,8 +5,11 @@
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::{Gradients, Tensor, TensorData};
 
-fn floats(data: TensorData) -> Vec<f32> {
-    data.as_slice::<f32>().expect("parameters are f32").to_vec()
+/// A tensor's f32 values (parameters, gradients, network outputs).
+pub fn floats(data: TensorData) -> Vec<f32> {
+    data.as_slice::<f32>()
+        .expect("the networks are f32")
+        .to_vec()
 }
 
 struct Collect<'a> {

@@ -226,6 +226,38 @@ pub struct Inputs {
     pub envs: usize,
 }
 
+impl Inputs {
+    /// A batch from host vectors, time-major (`steps * envs` rows).
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_host(
+        net: &NetConfig,
+        device: &Device,
+        frames: Vec<f32>,
+        vectors: Vec<f32>,
+        prev_actions: Vec<i64>,
+        categories: Vec<i64>,
+        masks: Vec<f32>,
+        steps: usize,
+        envs: usize,
+    ) -> Inputs {
+        use burn::tensor::TensorData;
+        let rows = steps * envs;
+        let ints = |v: Vec<i64>| Tensor::<2, Int>::from_data(TensorData::new(v, [rows, 1]), device);
+        Inputs {
+            frames: Tensor::from_data(
+                TensorData::new(frames, [rows, net.channels, net.height, net.width]),
+                device,
+            ),
+            vectors: Tensor::from_data(TensorData::new(vectors, [rows, net.vector_inputs]), device),
+            prev_actions: ints(prev_actions),
+            categories: (net.categories > 0).then(|| ints(categories)),
+            masks: Tensor::from_data(TensorData::new(masks, [steps, envs]), device),
+            steps,
+            envs,
+        }
+    }
+}
+
 pub struct Outputs {
     /// `[steps * envs, actions]`
     pub logits: Tensor<2>,

@@ -2,6 +2,7 @@
 //! the CPU, stepped one observation at a time with its recurrent state,
 //! as the E2E agent (`e2e-rl`) and as HLPO's RL skills (`hlpo`, `2rl`).
 
+use super::flat::floats;
 use super::nets::{Inputs, Policy};
 use super::presets::{Preset, Skill};
 use super::train::TrainConfig;
@@ -11,7 +12,7 @@ use crate::sensors::{Observation, SensorSuite};
 use crate::sim::{Action, Env};
 use crate::skills::{Outcome, Shared, SkillInput, SkillStep};
 use burn::module::Module;
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use export::Rng;
 use std::path::Path;
 use std::sync::Arc;
@@ -121,36 +122,24 @@ impl PolicyRunner {
         let mut frame = Vec::with_capacity(p.net.frame_size());
         super::tasks::encode_image(p, &resized, &mut frame);
         let d = &self.policy.device;
-        let cat = scene::vocab::OBJECTNAV_CATEGORIES
-            .iter()
-            .position(|(c, _)| *c == category)
-            .unwrap_or(0) as i64;
-        let inputs = Inputs {
-            frames: Tensor::from_data(TensorData::new(frame, [1, p.net.channels, th, tw]), d),
-            vectors: Tensor::from_data(
-                TensorData::new(vector.to_vec(), [1, p.net.vector_inputs]),
-                d,
-            ),
-            prev_actions: Tensor::<2, Int>::from_data(
-                TensorData::new(vec![self.prev_action], [1, 1]),
-                d,
-            ),
-            categories: (p.net.categories > 0)
-                .then(|| Tensor::<2, Int>::from_data(TensorData::new(vec![cat], [1, 1]), d)),
-            masks: Tensor::from_data(
-                TensorData::new(vec![if self.first { 0.0f32 } else { 1.0 }], [1, 1]),
-                d,
-            ),
-            steps: 1,
-            envs: 1,
-        };
+        let inputs = Inputs::from_host(
+            &p.net,
+            d,
+            frame,
+            vector.to_vec(),
+            vec![self.prev_action],
+            vec![super::tasks::category_index(category)],
+            vec![if self.first { 0.0 } else { 1.0 }],
+            1,
+            1,
+        );
         let state = Tensor::from_data(
             TensorData::new(self.state.clone(), [1, self.state.len()]),
             d,
         );
         let out = self.policy.model.forward(inputs, state);
-        let logits = out.logits.into_data().as_slice::<f32>().unwrap().to_vec();
-        self.state = out.state.into_data().as_slice::<f32>().unwrap().to_vec();
+        let logits = floats(out.logits.into_data());
+        self.state = floats(out.state.into_data());
         let (a, _) = super::train::sample_action(&logits, &mut self.rng);
         self.first = false;
         self.prev_action = 1 + a as i64;

@@ -51,6 +51,17 @@ pub struct ImageInputs {
     pub goal_mask: bool,
 }
 
+const RGBD: ImageInputs = ImageInputs {
+    rgb: true,
+    depth: true,
+    goal_mask: false,
+};
+const DEPTH_AND_GOAL_MASK: ImageInputs = ImageInputs {
+    rgb: false,
+    depth: true,
+    goal_mask: true,
+};
+
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Preset {
     pub name: String,
@@ -81,52 +92,12 @@ pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
     };
     // The supplementary table: input, recurrent core, environments.
     let (image, (w, h), rnn, layers, envs) = match skill {
-        Skill::PointNav => (
-            ImageInputs {
-                rgb: true,
-                depth: true,
-                goal_mask: false,
-            },
-            (160, 120),
-            RnnKind::Lstm,
-            2,
-            22,
-        ),
-        Skill::Explore => (
-            ImageInputs {
-                rgb: true,
-                depth: true,
-                goal_mask: false,
-            },
-            (320, 240),
-            RnnKind::Gru,
-            2,
-            20,
-        ),
-        Skill::Reacher => (
-            ImageInputs {
-                rgb: false,
-                depth: true,
-                goal_mask: true,
-            },
-            (128, 96),
-            RnnKind::Lstm,
-            1,
-            28,
-        ),
+        Skill::PointNav => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
+        Skill::Explore => (RGBD, (320, 240), RnnKind::Gru, 2, 20),
+        Skill::Reacher => (DEPTH_AND_GOAL_MASK, (128, 96), RnnKind::Lstm, 1, 28),
         // Not in the table: the E2E baseline as habitat's ObjectNav
         // baseline, RGBD with the goal category embedded.
-        Skill::E2e => (
-            ImageInputs {
-                rgb: true,
-                depth: true,
-                goal_mask: false,
-            },
-            (160, 120),
-            RnnKind::Lstm,
-            2,
-            22,
-        ),
+        Skill::E2e => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
     };
     let channels = image.rgb as usize * 3 + image.depth as usize + image.goal_mask as usize;
     let (w, h, base, compress, visual, hidden, envs) = if paper {

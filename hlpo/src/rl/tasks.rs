@@ -93,6 +93,8 @@ pub struct TaskData {
     /// Per scene: point goals with their geodesic fields, computed once
     /// (an FMM per episode would cost more than the episode).
     pub goals: Vec<Vec<PointGoal>>,
+    /// Per scene and level: the main island's cells, where episodes start.
+    pub main_cells: Vec<Vec<Vec<usize>>>,
 }
 
 pub struct PointGoal {
@@ -109,9 +111,18 @@ impl TaskData {
     /// generator keyed by the scene's name).
     pub fn new(scenes: Vec<Arc<SimScene>>, tasks: Vec<Task>, random_goals: usize) -> TaskData {
         use rayon::prelude::*;
-        let goals = scenes
+        let main_cells: Vec<Vec<Vec<usize>>> = scenes
             .iter()
             .map(|scene| {
+                (0..scene.nav.levels.len())
+                    .map(|level| main_island_cells(scene, level))
+                    .collect()
+            })
+            .collect();
+        let goals = scenes
+            .iter()
+            .zip(&main_cells)
+            .map(|(scene, scene_cells)| {
                 let mut wanted: Vec<(usize, [f64; 3], bool)> = Vec::new();
                 for r in scene.landmarks.iter().flat_map(|l| l.rooms.iter()) {
                     if let Some(c) = r.navigable_center {
@@ -121,8 +132,7 @@ impl TaskData {
                     }
                 }
                 let mut rng = Rng::new(0, &format!("pointnav-goals-{}", scene.name));
-                for level in 0..scene.nav.levels.len() {
-                    let cells = main_island_cells(scene, level);
+                for (level, cells) in scene_cells.iter().enumerate() {
                     if cells.is_empty() {
                         continue;
                     }
@@ -146,6 +156,7 @@ impl TaskData {
             scenes,
             tasks,
             goals,
+            main_cells,
         }
     }
 }
@@ -301,20 +312,22 @@ impl TaskEnv {
             prev_action: 0,
             run_steps: 0,
         };
-        t.start_seen();
+        if skill == Skill::Explore {
+            let first = t.env.observe();
+            t.start_seen(&first);
+        }
         Ok(t)
     }
 
     /// Explore's seen-area bitset for a new episode (empty for the other
     /// skills), with the first frame's floor marked.
-    fn start_seen(&mut self) {
+    fn start_seen(&mut self, first: &Observation) {
         self.seen.clear();
         self.seen_cells = 0;
         if self.skill == Skill::Explore {
             let nav = &self.data.scenes[self.scene].nav;
             self.seen = vec![0; (nav.width * nav.height).div_ceil(64)];
-            let obs = self.env.observe();
-            self.mark_seen(&obs);
+            self.mark_seen(first);
         }
     }
 
@@ -363,12 +376,12 @@ impl TaskEnv {
             steps: r.steps,
             collisions: r.collisions,
         };
-        self.reset();
-        obs = self.env.observe();
+        obs = self.reset();
         (reward, Some(stats), obs)
     }
 
-    pub fn reset(&mut self) {
+    /// Starts the next episode; returns its first observation.
+    pub fn reset(&mut self) -> Observation {
         // A scene without a usable episode was refused at construction;
         // resampling from the same data cannot fail.
         let (env, scene, task, goal) = sample(
@@ -386,7 +399,9 @@ impl TaskEnv {
         self.goal = goal;
         self.reward = 0.0;
         self.prev_action = 0;
-        self.start_seen();
+        let first = self.env.observe();
+        self.start_seen(&first);
+        first
     }
 
     /// Marks the navigable cells under the depth rays (from the agent to
@@ -580,7 +595,7 @@ fn sample(
                     &pool[rng.below(pool.len())]
                 };
                 let level = g.level;
-                let cells = main_island_cells(scene, level);
+                let cells = &data.main_cells[si][level];
                 let yaw = (rng.f64() * 2.0 - 1.0) * std::f64::consts::PI;
                 let start = if skill == Skill::Explore {
                     // A start inside a room when the scene has landmarks.
@@ -591,11 +606,12 @@ fn sample(
                         .filter(|r| r.level == level && !r.polygon.is_empty())
                         .collect();
                     let inside: Vec<usize> = if rooms.is_empty() {
-                        cells
+                        cells.clone()
                     } else {
                         let r = rooms[rng.below(rooms.len())];
                         cells
-                            .into_iter()
+                            .iter()
+                            .copied()
                             .filter(|&c| landmarks::file::contains(&r.polygon, scene.nav.centre(c)))
                             .collect()
                     };
@@ -645,8 +661,9 @@ fn sample(
                 // view points, facing the nearest goal object, that sees it.
                 let scene = &task.scene;
                 let level = task.goal.level;
-                let cells: Vec<usize> = main_island_cells(scene, level)
-                    .into_iter()
+                let cells: Vec<usize> = data.main_cells[si][level]
+                    .iter()
+                    .copied()
                     .filter(|&c| (0.5..=3.0).contains(&task.goal.dist[c]))
                     .collect();
                 if cells.is_empty() {
@@ -698,6 +715,15 @@ fn sample(
         min_geodesic,
         max_geodesic
     ))
+}
+
+/// The goal category's index for the E2E network's embedding (0 for
+/// none or an unknown one).
+pub fn category_index(name: &str) -> i64 {
+    scene::vocab::OBJECTNAV_CATEGORIES
+        .iter()
+        .position(|(c, _)| *c == name)
+        .unwrap_or(0) as i64
 }
 
 /// The network's inputs from one observation: the image, channel-major

@@ -11,7 +11,7 @@
 //! replaced atomically every `checkpoint_every` updates; `--resume`
 //! continues from it to the numbers an uninterrupted run gives.
 
-use super::flat;
+use super::flat::{self, floats};
 use super::nets::{Inputs, Policy};
 use super::ppo::{self, AdamW, LossTargets};
 use super::presets::{Preset, Skill};
@@ -157,13 +157,6 @@ struct Rollout {
     state0: Vec<f32>,
 }
 
-fn category_index(name: &str) -> i64 {
-    scene::vocab::OBJECTNAV_CATEGORIES
-        .iter()
-        .position(|(c, _)| *c == name)
-        .unwrap_or(0) as i64
-}
-
 impl Worker {
     fn fill_inputs(&mut self, preset: &Preset) {
         self.frames.clear();
@@ -173,45 +166,16 @@ impl Worker {
             let obs = e.observe();
             e.encode(preset, &obs, &mut self.frames, &mut self.vectors);
             self.categories
-                .push(category_index(&e.env.episode.object_category));
+                .push(tasks::category_index(&e.env.episode.object_category));
         }
         self.prev_actions = self.envs.iter().map(|e| e.prev_action).collect();
-    }
-
-    fn inputs(
-        preset: &Preset,
-        device: &Device,
-        frames: Vec<f32>,
-        vectors: Vec<f32>,
-        prev: Vec<i64>,
-        categories: Vec<i64>,
-        masks: Vec<f32>,
-        steps: usize,
-        envs: usize,
-    ) -> Inputs {
-        let c = &preset.net;
-        let rows = steps * envs;
-        Inputs {
-            frames: Tensor::from_data(
-                TensorData::new(frames, [rows, c.channels, c.height, c.width]),
-                device,
-            ),
-            vectors: Tensor::from_data(TensorData::new(vectors, [rows, c.vector_inputs]), device),
-            prev_actions: Tensor::<2, Int>::from_data(TensorData::new(prev, [rows, 1]), device),
-            categories: (c.categories > 0).then(|| {
-                Tensor::<2, Int>::from_data(TensorData::new(categories, [rows, 1]), device)
-            }),
-            masks: Tensor::from_data(TensorData::new(masks, [steps, envs]), device),
-            steps,
-            envs,
-        }
     }
 
     /// The next step's inputs (one step of every environment) and state.
     fn current_inputs(&self, preset: &Preset, device: &Device) -> (Inputs, Tensor<2>) {
         let n = self.envs.len();
-        let inputs = Self::inputs(
-            preset,
+        let inputs = Inputs::from_host(
+            &preset.net,
             device,
             self.frames.clone(),
             self.vectors.clone(),
@@ -234,7 +198,7 @@ impl Worker {
         let t_len = preset.ppo.rollout;
         let (plain, device) = {
             let _guard = autodiff_lock();
-            (self.model.valid(), plain_device(&self.device))
+            (self.model.valid(), self.device.clone().without_autodiff())
         };
         let mut r = Rollout {
             frames: Vec::with_capacity(t_len * n * preset.net.frame_size()),
@@ -284,7 +248,7 @@ impl Worker {
                 let env = &self.envs[e];
                 env.encode(preset, &obs, &mut self.frames, &mut self.vectors);
                 self.categories
-                    .push(category_index(&env.env.episode.object_category));
+                    .push(tasks::category_index(&env.env.episode.object_category));
             }
             self.prev_actions = self.envs.iter().map(|e| e.prev_action).collect();
         }
@@ -361,8 +325,8 @@ impl Worker {
                 // the lock (declared first, it is dropped last).
                 let g = {
                     let _guard = autodiff_lock();
-                    let inputs = Self::inputs(
-                        preset,
+                    let inputs = Inputs::from_host(
+                        &preset.net,
                         d,
                         gather_f(&r.frames, f),
                         gather_f(&r.vectors, v),
@@ -415,17 +379,6 @@ impl Worker {
         report.update_s = t1.elapsed().as_secs_f64();
         report
     }
-}
-
-fn plain_device(d: &Device) -> Device {
-    // The rollout needs no graph: the model's `valid()` copy lives on the
-    // device without autodiff.
-    let t = Tensor::<1>::zeros([1], d);
-    t.without_autodiff().device()
-}
-
-fn floats(data: TensorData) -> Vec<f32> {
-    data.as_slice::<f32>().expect("f32 outputs").to_vec()
 }
 
 /// Draws from the softmax of `logits`; returns the action and its
