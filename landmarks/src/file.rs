@@ -177,7 +177,7 @@ impl Landmarks {
         scene::output::write_json(path, &v)
     }
 
-    fn room_mut(&mut self, id: u32) -> Result<&mut Room, EditError> {
+    pub fn room_mut(&mut self, id: u32) -> Result<&mut Room, EditError> {
         let known = self.known_ids();
         self.rooms
             .iter_mut()
@@ -236,8 +236,12 @@ impl Landmarks {
     /// the next rerun.
     pub fn add(&mut self, name: &str, at: [f64; 3]) -> Result<u32, EditError> {
         let t = room_type(name)?;
+        // Like a new automatic room: never a removed room's id, which other
+        // files (episodes, recordings) may still name.
         let id = (0..)
-            .find(|i| self.rooms.iter().all(|r| r.id != *i))
+            .find(|i| {
+                self.rooms.iter().all(|r| r.id != *i) && self.removed.iter().all(|r| r.id != *i)
+            })
             .expect("a free id");
         let level = self.level_of(at[1]);
         self.rooms.push(Room {
@@ -364,7 +368,7 @@ mod tests {
         l.set_type(1, "Kitchen").unwrap();
         l.remove(2).unwrap();
         let added = l.add("closet", [10.0, 0.0, 1.0]).unwrap();
-        assert_eq!(added, 2, "the smallest free id");
+        assert_eq!(added, 3, "the smallest id neither used nor removed");
         // Rerun: the same three automatic rooms plus a new one.
         l.merge_auto(
             vec![
@@ -386,8 +390,8 @@ mod tests {
             vec![
                 (0, "bedroom", Source::Auto),
                 (1, "kitchen", Source::Manual),
-                (2, "closet", Source::Manual),
-                (3, "bedroom", Source::Auto)
+                (3, "closet", Source::Manual),
+                (4, "bedroom", Source::Auto)
             ]
         );
         assert_eq!(

@@ -12,4 +12,5 @@ pub mod quality;
 pub mod render;
 pub mod room_stats;
 pub mod rooms;
+pub mod serve;
 pub mod vocab;

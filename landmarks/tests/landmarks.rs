@@ -7,7 +7,6 @@ mod common;
 use landmarks::agent::Agent;
 use landmarks::auto::{self, AutoParams};
 use landmarks::file::{Landmarks, Source};
-use std::path::Path;
 use std::process::Command;
 
 /// The quality bar of issue 5 on truth meshes of eight buildings; types
@@ -71,15 +70,6 @@ fn stacked_storeys_are_two_levels() {
     assert!((upper.center[1] - 3.0).abs() < 0.01, "{:?}", upper.center);
 }
 
-fn scene_folder(dir: &Path, seed: u64, rooms: usize) -> std::path::PathBuf {
-    let t = scans::truth_scene(seed, rooms);
-    let folder = dir.join(format!("scene{seed}"));
-    std::fs::create_dir_all(&folder).unwrap();
-    scene::glb::write_glb(&folder.join("mesh.glb"), &t.mesh).unwrap();
-    scene::output::write_json(&folder.join("objects.json"), &t.objects).unwrap();
-    folder
-}
-
 fn mklandmarks(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_mklandmarks"))
         .args(args)
@@ -90,7 +80,7 @@ fn mklandmarks(args: &[&str]) -> std::process::Output {
 #[test]
 fn auto_keeps_hand_edits_and_reruns_byte_identically() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = scene_folder(dir.path(), 2, 6);
+    let scene = common::scene_folder(dir.path(), 2, 6);
     let s = scene.to_str().unwrap();
     let o = mklandmarks(&["auto", s, "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -159,7 +149,7 @@ fn bad_scenes_give_clear_errors_and_no_output() {
     assert!(e.contains("wall.glb") && e.contains("no floor"), "{e}");
     assert!(!wall.join("landmarks.json").exists() && !wall.join("landmarks.png").exists());
     // A broken landmarks.json is reported, not replaced.
-    let scene = scene_folder(dir.path(), 3, 6);
+    let scene = common::scene_folder(dir.path(), 3, 6);
     std::fs::write(scene.join("landmarks.json"), b"{\"rooms\": [").unwrap();
     let e = run(&["auto", scene.to_str().unwrap()]);
     assert!(

@@ -86,6 +86,22 @@ pub fn output_permissions() -> std::fs::Permissions {
     }
 }
 
+/// An exclusive advisory lock on the folder holding `path`, for a
+/// read-modify-write of a file there that other processes may also edit
+/// (`mklandmarks` edits and its annotation server): the rename of an atomic
+/// write swaps the file's inode, so the lock sits on the folder instead.
+/// Released when dropped.
+pub struct FolderLock {
+    _folder: File,
+}
+
+pub fn lock_folder_of(path: &Path) -> io::Result<FolderLock> {
+    let folder = File::open(folder_of(path))?;
+    #[cfg(unix)]
+    folder.lock()?;
+    Ok(FolderLock { _folder: folder })
+}
+
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         self.writer

@@ -98,6 +98,20 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// A room-annotation page for the scene in the browser: select, retype,
+    /// move, add and delete rooms, undo, save to landmarks.json.
+    Serve {
+        scene: PathBuf,
+        /// Port (0: any free one; the address is printed).
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+        /// Address to listen on. Anything but loopback lets other machines
+        /// edit the file: the page has no login.
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: std::net::IpAddr,
+        #[command(flatten)]
+        agent: AgentArgs,
+    },
     /// Rooms and objects from a Matterport3D ASCII .house file (1.1).
     ImportHouse {
         file: PathBuf,
@@ -226,6 +240,12 @@ fn run(cli: Cli) -> Result<()> {
             l.move_room(room, to)?;
             Ok(format!("moved room {room}"))
         }),
+        Command::Serve {
+            scene,
+            port,
+            bind,
+            agent,
+        } => serve_command(&scene, port, bind, &agent),
         Command::ImportHouse { file, out, json } => {
             let imported = import::house::read(&file)?;
             write_import(&out, imported, json)
@@ -274,6 +294,8 @@ fn auto_command(
     };
     // Hand edits first: a broken landmarks.json must stop us, not vanish.
     let path = landmarks_path(scene);
+    let _lock = scene::output::lock_folder_of(&path)
+        .with_context(|| format!("{}: cannot lock", scene.display()))?;
     let mut marks = if path.exists() {
         Landmarks::read(&path)?
     } else {
@@ -342,6 +364,9 @@ fn edit(scene: &Path, json: bool, f: impl FnOnce(&mut Landmarks) -> Result<Strin
             scene.display()
         );
     }
+    // The annotation server may be saving the same file.
+    let _lock = scene::output::lock_folder_of(&path)
+        .with_context(|| format!("{}: cannot lock", scene.display()))?;
     let mut marks = Landmarks::read(&path)?;
     let message = f(&mut marks)?;
     marks
@@ -349,6 +374,32 @@ fn edit(scene: &Path, json: bool, f: impl FnOnce(&mut Landmarks) -> Result<Strin
         .with_context(|| format!("{}", path.display()))?;
     print(json, serde_json::to_value(&marks)?, message);
     Ok(())
+}
+
+fn serve_command(scene: &Path, port: u16, bind: std::net::IpAddr, agent: &AgentArgs) -> Result<()> {
+    let agent = match agent.urdf {
+        Some(_) => Some(agent_of(agent)?),
+        None => None,
+    };
+    let editor = landmarks::serve::Editor::open(scene, agent)?;
+    if !bind.is_loopback() {
+        eprintln!("warning: listening on {bind}: anyone who can reach it can edit the landmarks");
+    }
+    let path = editor.landmarks_path().to_owned();
+    landmarks::serve::serve(
+        std::sync::Arc::new(editor),
+        std::net::SocketAddr::new(bind, port),
+        |addr| {
+            let host = landmarks::serve::own_hosts(addr).remove(0);
+            println!(
+                "serving http://{host}/ (editing {}; Ctrl+C stops)",
+                path.display()
+            );
+            use std::io::Write;
+            let _ = std::io::stdout().flush();
+        },
+    )
+    .map_err(|e| anyhow::anyhow!(e))
 }
 
 fn write_import(out: &Path, imported: import::Imported, json: bool) -> Result<()> {

@@ -48,3 +48,14 @@ pub fn truth_quality(seed: u64, rooms: usize, stats: &RoomStats) -> (Quality, Au
     let q = evaluate(&r, &r.rooms, &truth_rooms(&t.rooms).unwrap());
     (q, r)
 }
+
+/// A scene folder holding building `seed`'s truth mesh and objects (what
+/// `scan2scene build` writes, without the reconstruction).
+pub fn scene_folder(dir: &std::path::Path, seed: u64, rooms: usize) -> std::path::PathBuf {
+    let t = scans::truth_scene(seed, rooms);
+    let folder = dir.join(format!("scene{seed}"));
+    std::fs::create_dir_all(&folder).unwrap();
+    scene::glb::write_glb(&folder.join("mesh.glb"), &t.mesh).unwrap();
+    scene::output::write_json(&folder.join("objects.json"), &t.objects).unwrap();
+    folder
+}
