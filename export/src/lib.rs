@@ -505,7 +505,7 @@ pub fn read_scene(folder: &Path) -> Result<SceneInput, ExportError> {
         message,
     };
     let mesh_path =
-        landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.to_string()))?;
+        landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.message()))?;
     let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| err(&mesh_path, e.to_string()))?;
     let obj_path = folder.join("objects.json");
     let text = std::fs::read(&obj_path).map_err(|e| {

@@ -8,6 +8,7 @@ pub mod hlpo_agent;
 pub mod mapping;
 pub mod noise;
 pub mod picture;
+pub mod pipeline;
 pub mod raycast;
 pub mod record;
 pub mod rl;

@@ -20,6 +20,16 @@ pub enum SceneError {
     },
 }
 
+impl SceneError {
+    /// What is wrong, without the path (for callers that name it).
+    pub fn message(&self) -> String {
+        match self {
+            SceneError::File { message, .. } => message.clone(),
+            SceneError::Nav { source, .. } => source.to_string(),
+        }
+    }
+}
+
 /// An object of `objects.json`: what typing and episodes need.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneObject {

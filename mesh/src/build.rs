@@ -293,7 +293,12 @@ pub fn build_with_progress(
     let offset = set.offset;
     let refs = all_setups(&set.files);
     if refs.is_empty() {
-        return Err(BuildError::Input("no scan setups in the inputs".into()));
+        let names: Vec<String> = inputs.iter().map(|p| p.display().to_string()).collect();
+        return Err(BuildError::Input(format!(
+            "{}: no scan setups (no point cloud) in the input{}",
+            names.join(", "),
+            if names.len() == 1 { "" } else { "s" }
+        )));
     }
     let records: u64 = set
         .files

@@ -14,7 +14,7 @@ use common::truth_points;
 fn scan(dir: &Path) {
     let cfg = scans::Config {
         seed: 11,
-        rooms: 2,
+        rooms: 4,
         setups: None,
         resolution_mm: 60.0,
         people: 0,

@@ -116,6 +116,9 @@ pub fn run(
     start: &dyn Fn(u64),
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Summary, String> {
+    if !(4..=12).contains(&cfg.rooms) {
+        return Err(format!("--rooms must be 4–12, got {}", cfg.rooms));
+    }
     if !(cfg.resolution_mm.is_finite() && cfg.resolution_mm >= 1.0) {
         return Err(format!(
             "--resolution must be at least 1 mm, got {}",

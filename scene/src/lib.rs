@@ -2,6 +2,7 @@
 //! meshes, the axis convention and atomic output. Every stage speaks these
 //! types; none of them does I/O on scanner formats (that is `ingest`).
 
+pub mod bad_inputs;
 pub mod frame;
 pub mod glb;
 pub mod mesh;

@@ -92,7 +92,7 @@ fn scene_rooms(
         ));
     }
     let objects: Vec<SceneObject> =
-        read_objects(&obj_path).map_err(|e| err(obj_path.clone(), e.to_string()))?;
+        read_objects(&obj_path).map_err(|e| err(obj_path.clone(), e.message()))?;
     let by_id: BTreeMap<u32, &SceneObject> = objects.iter().map(|o| (o.id, o)).collect();
     let mut out = Vec::new();
     for r in &marks.rooms {

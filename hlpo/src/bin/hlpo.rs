@@ -28,6 +28,46 @@ enum Command {
     /// Train a skill (pointnav, explore, reacher) or the E2E baseline
     /// (e2e) with PPO / DD-PPO.
     Train(TrainArgs),
+    /// The whole chain, scans to evaluated agents and a report folder, by
+    /// running each stage's tool (the embedded sample unless --scans).
+    Pipeline(PipelineArgs),
+}
+
+#[derive(clap::Args)]
+struct PipelineArgs {
+    /// Scan or mesh exports (E57, PTX, PTS, LAS/LAZ, PLY, OBJ, glb); none:
+    /// the embedded virtual sample.
+    #[arg(long, num_args = 1..)]
+    scans: Vec<PathBuf>,
+    /// Object annotations (objects.json) for the scans: ObjectNav goals.
+    #[arg(long)]
+    objects: Option<PathBuf>,
+    /// Output folder (scene/, episodes/, eval/, report/, …).
+    #[arg(long, default_value = "sample")]
+    out: PathBuf,
+    /// An object-to-room statistic instead of the one from the embedded
+    /// AI2-THOR houses.
+    #[arg(long)]
+    room_stats: Option<PathBuf>,
+    #[arg(long, default_value_t = 1000)]
+    episodes_per_scene: usize,
+    /// Episodes each agent is evaluated on.
+    #[arg(long, default_value_t = 50)]
+    eval_episodes: usize,
+    /// Episodes recorded per agent and semantic mode (MCAP + trajectory
+    /// map; an MCAP is a few MB).
+    #[arg(long, default_value_t = 2)]
+    record_episodes: usize,
+    /// Trained policies for the RL agents, SKILL=RUN (repeatable).
+    #[arg(long)]
+    policy: Vec<String>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Rerun every stage even when its outputs are current.
+    #[arg(long)]
+    force: bool,
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -150,6 +190,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Eval(a) => eval_cmd(a),
         Command::Train(a) => train_cmd(a),
+        Command::Pipeline(a) => pipeline_cmd(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -170,6 +211,52 @@ fn scenes_dir_for(dataset: &std::path::Path, scenes: &Option<PathBuf>) -> Result
             .map(|p| p.to_owned())
             .unwrap_or_else(|| PathBuf::from(".")),
     })
+}
+
+fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
+    let tools = std::env::current_exe()
+        .context("cannot find this executable")?
+        .parent()
+        .map(|p| p.to_owned())
+        .unwrap_or_default();
+    let mut policies = Vec::new();
+    for p in &a.policy {
+        let (skill, run) = p
+            .split_once('=')
+            .with_context(|| format!("--policy `{p}`: expected SKILL=RUN"))?;
+        policies.push((skill.to_string(), PathBuf::from(run)));
+    }
+    if a.eval_episodes == 0 || a.episodes_per_scene == 0 {
+        bail!("--eval-episodes and --episodes-per-scene must be at least 1");
+    }
+    let opts = hlpo::pipeline::Options {
+        scans: a.scans,
+        objects: a.objects,
+        out: a.out,
+        room_stats: a.room_stats,
+        episodes_per_scene: a.episodes_per_scene,
+        eval_episodes: a.eval_episodes,
+        record_episodes: a.record_episodes,
+        policies,
+        seed: a.seed,
+        force: a.force,
+        tools,
+    };
+    let started = std::time::Instant::now();
+    let report = hlpo::pipeline::run(&opts)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let reused = report.stages.iter().filter(|s| s.reused).count();
+        println!(
+            "{} stages ({} reused) in {:.0} s; report: {}",
+            report.stages.len(),
+            reused,
+            started.elapsed().as_secs_f64(),
+            report.report.join("summary.md").display()
+        );
+    }
+    Ok(())
 }
 
 fn train_cmd(a: TrainArgs) -> Result<()> {

@@ -1,0 +1,10 @@
+//! `tests/bad_inputs/mkepisodes`: every case is one clear error (expected text,
+//! exit status), no panic, and the case's folder left exactly as it was.
+
+#[test]
+fn bad_inputs_corpus() {
+    let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
+    let ran =
+        scene::bad_inputs::run_corpus(&corpus, "mkepisodes", env!("CARGO_BIN_EXE_mkepisodes"));
+    assert_eq!(ran, 4, "cases of tests/bad_inputs/mkepisodes");
+}

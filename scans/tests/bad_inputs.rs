@@ -1,0 +1,10 @@
+//! `tests/bad_inputs/virtualscan`: every case is one clear error (expected text,
+//! exit status), no panic, and the case's folder left exactly as it was.
+
+#[test]
+fn bad_inputs_corpus() {
+    let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
+    let ran =
+        scene::bad_inputs::run_corpus(&corpus, "virtualscan", env!("CARGO_BIN_EXE_virtualscan"));
+    assert_eq!(ran, 3, "cases of tests/bad_inputs/virtualscan");
+}

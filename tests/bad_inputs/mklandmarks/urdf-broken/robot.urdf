@@ -1,0 +1,1 @@
+<robot name="r"><link name="base"></robot>
