@@ -64,7 +64,8 @@ pub struct Options {
     /// Episodes each agent is evaluated on (the first N of the split).
     pub eval_episodes: usize,
     pub record_episodes: usize,
-    /// Trained policies (`SKILL=RUN`) for the RL agents.
+    /// Trained policies (`SKILL=RUN`) for the RL agents; none given: the
+    /// runs in `OUT/runs/<skill>/` that hold a `model.bpk`.
     pub policies: Vec<(String, PathBuf)>,
     pub seed: u64,
     /// Rerun every stage.
@@ -364,6 +365,21 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             return Err(file_err(p, "no such file"));
         }
     }
+    // Trained skills: those given, else the runs found in OUT/runs/SKILL.
+    let found;
+    let opts = if opts.policies.is_empty() {
+        found = Options {
+            policies: ["pointnav", "explore", "reacher", "e2e"]
+                .iter()
+                .map(|s| (s.to_string(), opts.out.join("runs").join(s)))
+                .filter(|(_, run)| run.join("model.bpk").is_file())
+                .collect(),
+            ..opts.clone()
+        };
+        &found
+    } else {
+        opts
+    };
     for (skill, run) in &opts.policies {
         if !run.join("model.bpk").is_file() {
             return Err(file_err(

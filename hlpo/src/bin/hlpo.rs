@@ -58,7 +58,8 @@ struct PipelineArgs {
     /// map; an MCAP is a few MB).
     #[arg(long, default_value_t = 2)]
     record_episodes: usize,
-    /// Trained policies for the RL agents, SKILL=RUN (repeatable).
+    /// Trained policies for the RL agents, SKILL=RUN (repeatable); none
+    /// given: the runs in OUT/runs/SKILL that exist.
     #[arg(long)]
     policy: Vec<String>,
     #[arg(long, default_value_t = 0)]
