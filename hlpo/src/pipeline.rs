@@ -241,11 +241,23 @@ struct Runner<'a> {
     reports: Vec<StageReport>,
 }
 
+/// The executable of stage tool `tool` in the folder `tools`.
+fn tool_path(tools: &Path, tool: &str) -> PathBuf {
+    tools.join(format!("{tool}{}", std::env::consts::EXE_SUFFIX))
+}
+
+/// Write `bytes` to `path` (atomically) unless it already holds them, so a
+/// rerun leaves current files and their times alone.
+fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
+    if std::fs::read(path).ok().as_deref() != Some(bytes) {
+        scene::output::write_atomic(path, bytes).map_err(|e| file_err(path, e))?;
+    }
+    Ok(())
+}
+
 impl Runner<'_> {
     fn tool_path(&self, tool: &str) -> PathBuf {
-        self.opts
-            .tools
-            .join(format!("{tool}{}", std::env::consts::EXE_SUFFIX))
+        tool_path(&self.opts.tools, tool)
     }
 
     fn key(&self, stage: &Stage) -> Result<String, PipelineError> {
@@ -399,9 +411,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         needed.push("virtualscan");
     }
     for t in &needed {
-        let p = opts
-            .tools
-            .join(format!("{t}{}", std::env::consts::EXE_SUFFIX));
+        let p = tool_path(&opts.tools, t);
         if !p.is_file() {
             return Err(PipelineError::Setup(format!(
                 "{}: the stage tool `{t}` is not there; build every tool first: `cargo build --release --workspace --bins`",
@@ -469,9 +479,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             let mut folders = Vec::new();
             for (name, bytes) in HOUSES {
                 let file = houses.join(format!("{name}.json"));
-                if std::fs::read(&file).ok().as_deref() != Some(*bytes) {
-                    scene::output::write_atomic(&file, bytes).map_err(|e| file_err(&file, e))?;
-                }
+                write_if_changed(&file, bytes)?;
                 let folder = out.join("stats/thor").join(name);
                 r.run(Stage {
                     name: format!("import-{name}"),
@@ -651,10 +659,7 @@ fn copy_into(from: &Path, dir: &Path, name: &str) -> Result<Option<String>, Pipe
         return Ok(None);
     }
     let bytes = std::fs::read(from).map_err(|e| file_err(from, e))?;
-    let to = dir.join(name);
-    if std::fs::read(&to).ok().as_deref() != Some(&bytes[..]) {
-        scene::output::write_atomic(&to, &bytes).map_err(|e| file_err(&to, e))?;
-    }
+    write_if_changed(&dir.join(name), &bytes)?;
     Ok(Some(name.to_string()))
 }
 

@@ -320,6 +320,29 @@ pub fn run(
     })
 }
 
+/// `landmarks.json`'s `made_with`: which tool made the automatic rooms, from
+/// which mesh, with how many objects, whether a statistic typed them, and
+/// the agent and parameters (the annotation server rebuilds its grid from
+/// these).
+pub fn made_with(
+    tool: &str,
+    mesh_path: &Path,
+    objects: usize,
+    stats: bool,
+    agent: &Agent,
+    params: &AutoParams,
+) -> serde_json::Value {
+    serde_json::json!({
+        "tool": tool,
+        "mesh": mesh_path.file_name().and_then(|n| n.to_str()),
+        "objects": objects,
+        "stats": stats,
+        "agent": agent,
+        "navigation": params.nav,
+        "rooms": params.rooms,
+    })
+}
+
 /// Millimetres are what a landmark needs, and they keep files short and
 /// byte-stable.
 pub fn round_mm(v: f64) -> f64 {

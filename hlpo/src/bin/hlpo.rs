@@ -214,6 +214,12 @@ fn scenes_dir_for(dataset: &std::path::Path, scenes: &Option<PathBuf>) -> Result
     })
 }
 
+/// A `--policy SKILL=RUN` argument.
+fn parse_policy(spec: &str) -> Result<(&str, &str)> {
+    spec.split_once('=')
+        .with_context(|| format!("--policy `{spec}`: expected SKILL=RUN"))
+}
+
 fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
     let tools = std::env::current_exe()
         .context("cannot find this executable")?
@@ -222,9 +228,7 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
         .unwrap_or_default();
     let mut policies = Vec::new();
     for p in &a.policy {
-        let (skill, run) = p
-            .split_once('=')
-            .with_context(|| format!("--policy `{p}`: expected SKILL=RUN"))?;
+        let (skill, run) = parse_policy(p)?;
         policies.push((skill.to_string(), PathBuf::from(run)));
     }
     if a.eval_episodes == 0 || a.episodes_per_scene == 0 {
@@ -367,9 +371,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         policies: {
             let mut m = std::collections::BTreeMap::new();
             for spec in &a.policy {
-                let Some((skill, run)) = spec.split_once('=') else {
-                    bail!("--policy `{spec}`: expected SKILL=RUN");
-                };
+                let (skill, run) = parse_policy(spec)?;
                 let loaded = hlpo::rl::policy::LoadedPolicy::load(std::path::Path::new(run))
                     .map_err(|e| anyhow::anyhow!("--policy {spec}: {e}"))?;
                 if loaded.skill().name() != skill {

@@ -310,15 +310,14 @@ fn auto_command(
     };
     let result = auto::run(&mesh, &agent, &objs, stats.as_ref(), &params)
         .map_err(|e| anyhow::anyhow!("{}: {e}", mesh_path.display()))?;
-    let made_with = json!({
-        "tool": concat!("mklandmarks ", env!("CARGO_PKG_VERSION")),
-        "mesh": mesh_path.file_name().and_then(|n| n.to_str()),
-        "objects": objs.len(),
-        "stats": stats.as_ref().map(|_| true).unwrap_or(false),
-        "agent": agent,
-        "navigation": params.nav,
-        "rooms": params.rooms,
-    });
+    let made_with = auto::made_with(
+        concat!("mklandmarks ", env!("CARGO_PKG_VERSION")),
+        &mesh_path,
+        objs.len(),
+        stats.is_some(),
+        &agent,
+        &params,
+    );
     marks.merge_auto(result.rooms.clone(), result.levels.clone(), made_with);
     marks
         .write(&path)

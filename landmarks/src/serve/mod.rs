@@ -182,15 +182,14 @@ impl Editor {
         auto_base.merge_auto(
             result.rooms.clone(),
             result.levels.clone(),
-            json!({
-                "tool": concat!("mklandmarks serve ", env!("CARGO_PKG_VERSION")),
-                "mesh": mesh_path.file_name().and_then(|n| n.to_str()),
-                "objects": objects.len(),
-                "stats": false,
-                "agent": agent,
-                "navigation": params.nav,
-                "rooms": params.rooms,
-            }),
+            auto::made_with(
+                concat!("mklandmarks serve ", env!("CARGO_PKG_VERSION")),
+                &mesh_path,
+                objects.len(),
+                false,
+                &agent,
+                &params,
+            ),
         );
         let maps = (0..result.nav.levels.len())
             .map(|k| map_png(&result.nav, k))
