@@ -27,9 +27,7 @@ fn main() {
     let t = Instant::now();
     let down: Vec<[f32; 3]> = if voxel {
         let mut grid = VoxelGrid::centred(0.01);
-        for p in &pts {
-            grid.add(*p, 0.0, [0, 0, 0], 0);
-        }
+        grid.add_many(pts.len(), 0, |i| (pts[i], 0.0, [0, 0, 0]));
         grid.centroids()
             .into_iter()
             .map(|(p, ..)| p.map(|v| v as f32))

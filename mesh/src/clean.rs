@@ -37,7 +37,9 @@ pub fn statistical_outliers(
 /// Keep-mask of Open3D's `remove_radius_outlier(nb_points, radius)`.
 pub fn radius_outliers(points: &[[f32; 3]], nb_points: usize, radius: f32) -> Vec<bool> {
     let r2 = radius * radius;
-    CellIndex::new(points, radius).map(|_, _, d| d.iter().filter(|x| x.0 <= r2).count() > nb_points)
+    CellIndex::new(points, radius).map_within(radius, |_, _, d| {
+        d.iter().filter(|x| x.0 <= r2).count() > nb_points
+    })
 }
 
 /// The points a mask keeps.

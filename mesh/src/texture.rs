@@ -92,7 +92,7 @@ fn axis_label(n: [f32; 3]) -> u8 {
 /// The unit vector of a label.
 fn label_axis(l: u8) -> [f32; 3] {
     let mut a = [0f32; 3];
-    a[(l / 2) as usize] = if l % 2 == 0 { 1.0 } else { -1.0 };
+    a[(l / 2) as usize] = if l.is_multiple_of(2) { 1.0 } else { -1.0 };
     a
 }
 
