@@ -37,6 +37,8 @@ pub struct BuildParams {
     /// F at 2 cm from 0.979 to 0.974 (recall 0.961 → 0.951, precision equal).
     pub outliers: Option<(usize, f64)>,
     pub cleanup: crate::cleanup::CleanupParams,
+    /// Flat caps over the unseen floor disc under each scanner.
+    pub tripod_caps: crate::tripod::CapParams,
     /// UV atlas and baked texture pages; `None`: vertex colours only.
     pub texture: Option<crate::texture::TextureParams>,
     /// Points nearer than this to their own scanner (metres) are dropped:
@@ -67,6 +69,7 @@ impl Default for BuildParams {
             outliers: None,
             mesh_up: None,
             cleanup: Default::default(),
+            tripod_caps: Default::default(),
             texture: Some(Default::default()),
             min_range: 0.3,
             crop: None,
@@ -94,6 +97,8 @@ pub struct BuildReport {
     /// Largest deviation simplification introduced (metres).
     pub simplify_error: f32,
     pub cleanup: crate::cleanup::CleanupReport,
+    #[serde(default)]
+    pub tripod_caps: crate::tripod::CapReport,
     pub texture: Option<crate::texture::TextureReport>,
     pub labelled_triangles: Option<usize>,
     pub vertices: usize,
@@ -449,6 +454,9 @@ pub fn build_with_progress(
     let (mut surface, simplify_error) = crate::simplify::simplify(&extracted, &p.simplify);
     stages.begin("cleanup", 0);
     let cleanup = crate::cleanup::clean_mesh(&mut surface, &p.cleanup);
+    stages.begin("tripod caps", clouds.len() as u64);
+    let origins: Vec<[f32; 3]> = clouds.iter().map(|c| c.origin.map(|v| v as f32)).collect();
+    let tripod_caps = crate::tripod::cap_blind_discs(&mut surface, &origins, &p.tripod_caps);
     let to_scene = |q: &[f32; 3]| scan_to_scene(q.map(|v| v as f64)).map(|v| v as f32);
     let coloured = Mesh {
         positions: surface.positions.iter().map(to_scene).collect(),
@@ -523,6 +531,7 @@ pub fn build_with_progress(
         extracted_triangles: extracted.triangles.len(),
         simplify_error,
         cleanup,
+        tripod_caps,
         texture: texture_report,
         labelled_triangles: None,
         vertices: mesh.positions.len(),
@@ -762,6 +771,7 @@ fn build_from_mesh(
         extracted_triangles: n_tris,
         simplify_error: error,
         cleanup: Default::default(),
+        tripod_caps: Default::default(),
         texture: None,
         labelled_triangles: None,
         vertices: mesh.positions.len(),

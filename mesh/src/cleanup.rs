@@ -235,12 +235,18 @@ struct Loop {
     side: [f32; 3],
 }
 
-/// Boundary loops. Loops through vertices with several boundary edges out
-/// (pinched boundaries) are skipped: which way they continue is ambiguous.
+/// Simple boundary loops. At a pinched vertex (several boundary edges out,
+/// where ragged TSDF rims touch themselves or another hole) the walk takes
+/// the outgoing edge first met turning counter-clockwise about the arriving
+/// face's normal from the edge it came in on: the other side of the same
+/// empty sector. A walk that still comes back to a vertex is cut there into
+/// simple loops. Why: on the sample every tripod rim was pinched somewhere,
+/// and skipping pinched loops left all the tripod holes open.
 fn boundary_loops(m: &ColoredMesh) -> Vec<Loop> {
     let edges = edge_faces(&m.triangles);
-    let mut next: GridMap<u32, (u32, u32)> = GridMap::default();
-    let mut pinched: GridMap<u32, ()> = GridMap::default();
+    // Boundary half-edges (from, to, face), sorted: a vertex's outgoing
+    // edges are one run.
+    let mut half: Vec<(u32, u32, u32)> = Vec::new();
     for group in edges.chunk_by(|a, b| a.0 == b.0) {
         if group.len() != 1 {
             continue;
@@ -252,49 +258,121 @@ fn boundary_loops(m: &ColoredMesh) -> Vec<Loop> {
         } else {
             (hi, lo)
         };
-        if next.insert(a, (b, group[0].1)).is_some() {
-            pinched.insert(a, ());
-        }
+        half.push((a, b, group[0].1));
     }
-    let mut starts: Vec<u32> = next.keys().copied().collect();
-    starts.sort_unstable();
-    let mut used: GridMap<u32, ()> = GridMap::default();
+    half.sort_unstable();
+    let out_of = |v: u32| {
+        let s = half.partition_point(|h| h.0 < v);
+        s..s + half[s..].partition_point(|h| h.0 == v)
+    };
+    let face_normal = |f: u32| {
+        let [a, b, c] = m.triangles[f as usize].map(|i| m.positions[i as usize]);
+        cross(sub(b, a), sub(c, a))
+    };
+    let mut used = vec![false; half.len()];
     let mut loops = Vec::new();
-    'start: for s in starts {
-        if used.contains_key(&s) {
+    for first in 0..half.len() {
+        if used[first] {
             continue;
         }
-        let mut lp = vec![s];
-        let mut side = [0f32; 3];
-        let mut v = s;
-        loop {
-            if pinched.contains_key(&v) {
-                for &x in &lp {
-                    used.insert(x, ());
-                }
-                continue 'start;
+        // Walk until the first half-edge comes round again.
+        let mut walk = Vec::new();
+        let mut h = first;
+        let closed = loop {
+            used[h] = true;
+            walk.push(h);
+            if walk.len() > 1_000_000 {
+                break false;
             }
-            let Some(&(w, face)) = next.get(&v) else {
-                continue 'start;
+            let (u, v, f) = half[h];
+            let candidates: Vec<usize> = out_of(v).filter(|&c| !used[c] || c == first).collect();
+            let next = match candidates.as_slice() {
+                [] => break false,
+                [only] => *only,
+                _ => turn_most(m, face_normal(f), u, v, &candidates, &half),
             };
-            let [a, b, c] = m.triangles[face as usize].map(|i| m.positions[i as usize]);
-            let n = cross(sub(b, a), sub(c, a));
-            side = [side[0] + n[0], side[1] + n[1], side[2] + n[2]];
-            if w == s {
-                break;
+            if next == first {
+                break true;
             }
-            if lp.len() > 100_000 || used.contains_key(&w) {
-                continue 'start;
+            h = next;
+        };
+        if !closed {
+            continue;
+        }
+        // Cut at repeated vertices: each closed stretch is a simple loop.
+        let mut stack: Vec<(u32, [f32; 3])> = Vec::new();
+        let mut at: GridMap<u32, usize> = GridMap::default();
+        let emit = |part: &[(u32, [f32; 3])], loops: &mut Vec<Loop>| {
+            let side = part.iter().fold([0f32; 3], |s, (_, n)| {
+                [s[0] + n[0], s[1] + n[1], s[2] + n[2]]
+            });
+            loops.push(Loop {
+                vertices: part.iter().map(|x| x.0).collect(),
+                side,
+            });
+        };
+        for &e in &walk {
+            let (a, _, f) = half[e];
+            if let Some(&p) = at.get(&a) {
+                for (v, _) in &stack[p..] {
+                    at.remove(v);
+                }
+                emit(&stack[p..], &mut loops);
+                stack.truncate(p);
             }
-            lp.push(w);
-            v = w;
+            at.insert(a, stack.len());
+            stack.push((a, face_normal(f)));
         }
-        for &x in &lp {
-            used.insert(x, ());
-        }
-        loops.push(Loop { vertices: lp, side });
+        emit(&stack, &mut loops);
     }
     loops
+}
+
+/// Of the boundary edges `candidates` leaving `v`, the first met turning
+/// counter-clockwise about `normal` from the direction back to `u`.
+fn turn_most(
+    m: &ColoredMesh,
+    normal: [f32; 3],
+    u: u32,
+    v: u32,
+    candidates: &[usize],
+    half: &[(u32, u32, u32)],
+) -> usize {
+    let n = normal.map(|x| x as f64);
+    let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-30);
+    let n = n.map(|x| x / nn);
+    let pv = m.positions[v as usize].map(|x| x as f64);
+    let dir = |w: u32| {
+        let q = m.positions[w as usize].map(|x| x as f64);
+        let d = [q[0] - pv[0], q[1] - pv[1], q[2] - pv[2]];
+        let along = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+        [
+            d[0] - along * n[0],
+            d[1] - along * n[1],
+            d[2] - along * n[2],
+        ]
+    };
+    let e1 = dir(u);
+    let e2 = [
+        n[1] * e1[2] - n[2] * e1[1],
+        n[2] * e1[0] - n[0] * e1[2],
+        n[0] * e1[1] - n[1] * e1[0],
+    ];
+    let angle = |c: usize| {
+        let d = dir(half[c].1);
+        let a = (d[0] * e2[0] + d[1] * e2[1] + d[2] * e2[2])
+            .atan2(d[0] * e1[0] + d[1] * e1[1] + d[2] * e1[2]);
+        // (0, 2π]: straight back along the arriving edge comes last.
+        if a <= 0.0 {
+            a + std::f64::consts::TAU
+        } else {
+            a
+        }
+    };
+    *candidates
+        .iter()
+        .min_by(|&&a, &&b| angle(a).total_cmp(&angle(b)).then(a.cmp(&b)))
+        .expect("at least two candidates")
 }
 
 fn fill_holes(m: &mut ColoredMesh, p: &CleanupParams, r: &mut CleanupReport) {
@@ -486,6 +564,108 @@ mod tests {
             let [a, b, c] = t.map(|i| m.positions[i as usize]);
             assert!(cross(sub(b, a), sub(c, a))[2] > 0.0, "every face faces up");
         }
+    }
+
+    #[test]
+    fn holes_touching_at_a_vertex_are_closed_each() {
+        // Two 0.3 m × 0.2 m holes meeting corner to corner at (0.8, 0.8):
+        // cells 5..8 × 6..8 and 8..11 × 8..10; the vertex between them has
+        // two boundary edges out.
+        let hole = |i: u32, j: u32| {
+            ((5..8).contains(&i) && (6..8).contains(&j))
+                || ((8..11).contains(&i) && (8..10).contains(&j))
+        };
+        let mut m = grid(20, 0.0, hole);
+        assert!((total_area(&m) - (4.0 - 0.12)).abs() < 1e-3);
+        let r = clean_mesh(&mut m, &CleanupParams::default());
+        assert_eq!(r.holes_filled, 2, "{r:?}");
+        assert!((total_area(&m) - 4.0).abs() < 1e-3, "{}", total_area(&m));
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            assert!(cross(sub(b, a), sub(c, a))[2] > 0.0, "every face faces up");
+        }
+    }
+
+    #[test]
+    fn a_hole_pinched_to_the_outer_rim_is_closed_and_the_rim_stays_open() {
+        // The corner cell (0, 0) is missing, so the outer rim runs round it
+        // and touches the 0.2 m × 0.2 m hole (cells 1..3 × 1..3) at (0.1, 0.1).
+        let hole =
+            |i: u32, j: u32| (i, j) == (0, 0) || ((1..3).contains(&i) && (1..3).contains(&j));
+        let mut m = grid(20, 0.0, hole);
+        let r = clean_mesh(&mut m, &CleanupParams::default());
+        assert_eq!(r.holes_filled, 1, "{r:?}");
+        assert!(
+            (total_area(&m) - (4.0 - 0.01)).abs() < 1e-3,
+            "{}",
+            total_area(&m)
+        );
+    }
+
+    #[test]
+    fn three_holes_meeting_at_a_vertex_are_closed_each() {
+        // A hexagon of radius 0.2 m around a centre vertex: an outer ring
+        // of 12 faces, and of the 6 faces at the centre only every other
+        // one, so three triangular holes meet at the centre (three fans
+        // there: pairing the wrong edges would patch across a fan).
+        let mut m = ColoredMesh::default();
+        let ring = |r: f32, k: u32| {
+            let a = k as f32 * std::f32::consts::FRAC_PI_3;
+            [r * a.cos(), r * a.sin(), 0.5]
+        };
+        m.positions.push([0.0, 0.0, 0.5]);
+        for k in 0..6 {
+            m.positions.push(ring(0.1, k));
+        }
+        for k in 0..6 {
+            m.positions.push(ring(0.2, k));
+        }
+        m.colors = vec![[0; 3]; m.positions.len()];
+        let (inner, outer) = (|k: u32| 1 + k % 6, |k: u32| 7 + k % 6);
+        for k in 0..6 {
+            m.triangles.push([inner(k), outer(k), outer(k + 1)]);
+            m.triangles.push([inner(k), outer(k + 1), inner(k + 1)]);
+            if k % 2 == 0 {
+                m.triangles.push([0, inner(k), inner(k + 1)]);
+            }
+        }
+        let hexagon = |r: f32| 1.5 * 3f32.sqrt() * r * r;
+        assert!((total_area(&m) - (hexagon(0.2) - hexagon(0.1) / 2.0)).abs() < 1e-6);
+        let r = clean_mesh(&mut m, &CleanupParams::default());
+        assert_eq!(r.holes_filled, 3, "{r:?}");
+        assert_eq!(r.hole_faces, 3, "one triangle each");
+        assert!(
+            (total_area(&m) - hexagon(0.2)).abs() < 1e-6,
+            "{}",
+            total_area(&m)
+        );
+        let mut faces: Vec<[u32; 3]> = m.triangles.clone();
+        for t in &mut faces {
+            let k = (0..3).min_by_key(|&k| t[k]).unwrap();
+            t.rotate_left(k);
+        }
+        faces.sort_unstable();
+        faces.dedup();
+        assert_eq!(faces.len(), m.triangles.len(), "no face twice");
+    }
+
+    #[test]
+    fn two_holes_touching_twice_round_an_island_are_closed_apart() {
+        // Hole A is cell (5, 5); hole B is a U of cells over it (4..7 × 7
+        // and the cells (4, 6), (6, 6)). Cell (5, 6) between them is an
+        // island touching the rest only at the vertices (5, 6) and (6, 6),
+        // where A and B meet. Pairing the boundary edges there by geometry
+        // gives A and B; a wrong pairing gives the island's own rim and one
+        // loop round A, the island and B, whose patch would cover the
+        // island a second time.
+        let hole = |i: u32, j: u32| {
+            (i, j) == (5, 5) || (j == 7 && (4..7).contains(&i)) || (j == 6 && (i == 4 || i == 6))
+        };
+        let mut m = grid(20, 0.0, hole);
+        assert!((total_area(&m) - (4.0 - 0.06)).abs() < 1e-3);
+        let r = clean_mesh(&mut m, &CleanupParams::default());
+        assert_eq!(r.holes_filled, 2, "{r:?}");
+        assert!((total_area(&m) - 4.0).abs() < 1e-3, "{}", total_area(&m));
     }
 
     #[test]

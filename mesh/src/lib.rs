@@ -18,6 +18,7 @@ pub mod quality;
 pub mod semantics;
 pub mod simplify;
 pub mod texture;
+pub mod tripod;
 pub mod tsdf;
 pub mod vec3;
 pub mod voxel;

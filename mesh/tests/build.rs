@@ -105,6 +105,74 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     eprintln!("{f:?}");
     assert!(f[1].f >= 0.95, "F at 2 cm: {:?}", f[1]);
     assert!(f[0].f >= 0.9, "F at 1 cm: {:?}", f[0]);
+    // The floor under every scanner (which none of them saw) is surface:
+    // points of the truth floor (y = 0) within 0.8 m of each setup's foot
+    // lie within 1 cm of our mesh — those not under furniture (whose
+    // outline stops the cap; an agent cannot stand there either).
+    assert_eq!(
+        report.tripod_caps.capped_setups, 4,
+        "{:?}",
+        report.tripod_caps
+    );
+    let tj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("truth/truth.json")).unwrap()).unwrap();
+    let ours_tm = parry3d::shape::TriMesh::new(
+        ours.positions
+            .iter()
+            .map(|p| parry3d::math::Point::from(*p))
+            .collect(),
+        ours.triangles.clone(),
+    )
+    .unwrap();
+    let boxes: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("truth/objects.json")).unwrap())
+            .unwrap();
+    let under_furniture = |x: f32, z: f32| {
+        boxes["objects"].as_array().unwrap().iter().any(|o| {
+            let f = |v: &serde_json::Value| {
+                v.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap() as f32)
+                    .collect::<Vec<f32>>()
+            };
+            let (c, h, q) = (
+                f(&o["obb"]["center"]),
+                f(&o["obb"]["half_extents"]),
+                f(&o["obb"]["rotation_xyzw"]),
+            );
+            let rot = parry3d::na::UnitQuaternion::from_quaternion(parry3d::na::Quaternion::new(
+                q[3], q[0], q[1], q[2],
+            ));
+            let local = rot.inverse() * parry3d::na::Vector3::new(x - c[0], 0.0, z - c[2]);
+            c[1] - h[1] < 1.8 && local.x.abs() <= h[0] + 0.05 && local.z.abs() <= h[2] + 0.05
+        })
+    };
+    let (mut near, mut total) = (0, 0);
+    for setup in tj["setups"].as_array().unwrap() {
+        let at = setup["position_scene"].as_array().unwrap();
+        let (x, z) = (
+            at[0].as_f64().unwrap() as f32,
+            at[2].as_f64().unwrap() as f32,
+        );
+        for k in 0..200 {
+            let (r, a) = (0.8 * (k as f32 / 200.0).sqrt(), k as f32 * 2.39996);
+            let (px, pz) = (x + r * a.cos(), z + r * a.sin());
+            if under_furniture(px, pz) {
+                continue;
+            }
+            let q = parry3d::math::Point::new(px, 0.0, pz);
+            use parry3d::query::PointQuery;
+            let d = ours_tm.distance_to_point(&parry3d::math::Isometry::identity(), &q, false);
+            total += 1;
+            near += (d <= 0.01) as usize;
+        }
+    }
+    eprintln!(
+        "floor under the scanners, not under furniture: {near} of {total} points within 1 cm"
+    );
+    assert!(total > 600, "{total} points left");
+    assert!(near as f64 >= 0.95 * total as f64, "{near} of {total}");
     // The next stage on what we built: rooms and centres against the truth.
     let objects = landmarks::auto::read_objects(&d.path().join("truth/objects.json")).unwrap();
     let marks = landmarks::auto::run(

@@ -23,6 +23,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once per run: the size of the largest variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Report format, setups, point counts, fields, bounds, poses and images.
@@ -80,6 +82,10 @@ enum Command {
         /// boundary length, metres; 0 keeps every hole.
         #[arg(long, default_value_t = 8.0)]
         max_hole_perimeter: f64,
+        /// Cap the unseen floor disc under each scanner when its radius is
+        /// at most this, metres; 0 leaves the discs open.
+        #[arg(long, default_value_t = 1.5)]
+        max_tripod_cap_radius: f64,
         /// Surface colour: baked texture pages (jpeg or png) on a UV atlas,
         /// or vertex colours only.
         #[arg(long, default_value = "jpeg", value_parser = ["jpeg", "png", "vertex"])]
@@ -242,6 +248,7 @@ fn run(cli: Cli) -> Result<()> {
             max_error,
             min_piece_area,
             max_hole_perimeter,
+            max_tripod_cap_radius,
             texture,
             texel,
             jpeg_quality,
@@ -269,6 +276,7 @@ fn run(cli: Cli) -> Result<()> {
             for (what, v) in [
                 ("--min-piece-area", min_piece_area),
                 ("--max-hole-perimeter", max_hole_perimeter),
+                ("--max-tripod-cap-radius", max_tripod_cap_radius),
             ] {
                 anyhow::ensure!(v.is_finite() && v >= 0.0, "{what} must be ≥ 0, got {v}");
             }
@@ -306,6 +314,10 @@ fn run(cli: Cli) -> Result<()> {
                 cleanup: mesh::cleanup::CleanupParams {
                     min_piece_area,
                     max_hole_perimeter,
+                    ..Default::default()
+                },
+                tripod_caps: mesh::tripod::CapParams {
+                    max_radius: max_tripod_cap_radius,
                     ..Default::default()
                 },
                 texture: match texture.as_str() {
