@@ -214,6 +214,10 @@ pub fn build_cloud(
             }
         };
         let stats = file.read_setup(r.setup, r.id, opts, &mut sink)?;
+        if let Product::Grid(grid) = &mut product {
+            // Its 0.5 GB of batch buffers go now, not when all setups merge.
+            grid.finish();
+        }
         if let Some(mut w) = spill {
             w.flush().map_err(|e| ingest::Error::io(file.path(), e))?;
         }

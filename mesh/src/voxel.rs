@@ -73,8 +73,8 @@ const BATCH: usize = 1 << 23;
 /// Reduced batches kept before they are merged into one.
 const RUNS: usize = 8;
 
-/// Marks a record whose voxel lies beyond the packed range (`pack` never
-/// reaches it: its keys are below 2^63).
+/// Marks a record whose voxel lies beyond the packed range (packed keys
+/// stay below 2^63).
 const FAR: u64 = u64::MAX;
 
 /// A reduced batch: segments in key order, each sorted, keys unique.
@@ -284,8 +284,10 @@ impl VoxelGrid {
         }
     }
 
-    /// Reduce what is pending and let the buffers go.
-    fn finish(&mut self) {
+    /// Reduce what is pending and let the buffers go: call it when a
+    /// stream ends and the grid waits to be merged (`merge` and `centroids`
+    /// call it themselves).
+    pub fn finish(&mut self) {
         self.flush();
         self.collapse();
         self.pending = Vec::new();
@@ -555,12 +557,14 @@ fn reduce(
         .collect();
     let mut starts = vec![0usize; parts + 1];
     let mut offsets: Vec<Vec<usize>> = vec![vec![0; parts]; hists.len()];
+    let mut limits = offsets.clone();
     let mut at = 0usize;
     for p in 0..parts {
         starts[p] = at;
         for (c, h) in hists.iter().enumerate() {
             offsets[c][p] = at;
             at += h[p] as usize;
+            limits[c][p] = at;
         }
     }
     starts[parts] = at;
@@ -576,18 +580,23 @@ fn reduce(
     chunks
         .par_iter()
         .zip(offsets.par_iter_mut())
-        .for_each(|(c, off)| {
+        .zip(&limits)
+        .for_each(|((c, off), limit)| {
             let slots = &slots;
             for i in c.clone().filter(|&i| key(i) != FAR) {
                 let r = rec(i);
                 let p = part(r.key);
-                // SAFETY: see `Slots`; `off[p]` stays below the next range's start.
+                // A `rec` disagreeing with `key` (an impure `add_many`
+                // closure) must not write out of its range.
+                assert!(off[p] < limit[p], "records changed between passes");
+                // SAFETY: see `Slots`; `off[p]` is below its range's end.
                 unsafe { slots.0.add(off[p]).write(r) };
                 off[p] += 1;
             }
         });
-    // SAFETY: the histograms counted `at` records and the scatter wrote each
-    // of them to its own slot below `at`, within the reserved capacity.
+    assert!(offsets == limits, "records changed between passes");
+    // SAFETY: every (chunk, partition) range was written up to its end
+    // (checked just above), so all `at` slots of the reserved capacity are.
     unsafe { scratch.set_len(at) };
     let scattered = &scratch[..];
     (0..parts)
