@@ -39,6 +39,14 @@ impl Default for CapParams {
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct CapReport {
     pub capped_setups: usize,
+    /// Setups whose floor below was surface already (another setup saw it,
+    /// or the hole filler closed the disc).
+    #[serde(default)]
+    pub already_closed: usize,
+    /// Setups left without a cap (no floor found, the disc runs off an
+    /// edge, or no edge within the search radius).
+    #[serde(default)]
+    pub left_open: usize,
     pub cap_faces: usize,
     pub cap_area_m2: f64,
 }
@@ -73,27 +81,32 @@ pub fn cap_blind_discs(m: &mut ColoredMesh, origins: &[[f32; 3]], p: &CapParams)
         })
         .collect();
     for o in origins {
-        if let Some(cap) = disc(m, &up, *o, p) {
-            report.capped_setups += 1;
-            report.cap_faces += cap.triangles.len();
-            report.cap_area_m2 += cap.triangles.len() as f64 / 2.0 * p.cell * p.cell;
-            let base = m.positions.len() as u32;
-            m.positions.extend(cap.positions);
-            m.colors.extend(cap.colors);
-            m.triangles
-                .extend(cap.triangles.iter().map(|t| t.map(|i| i + base)));
+        match disc(m, &up, *o, p) {
+            Err(true) => report.already_closed += 1,
+            Err(false) => report.left_open += 1,
+            Ok(cap) => {
+                report.capped_setups += 1;
+                report.cap_faces += cap.triangles.len();
+                report.cap_area_m2 += cap.triangles.len() as f64 / 2.0 * p.cell * p.cell;
+                let base = m.positions.len() as u32;
+                m.positions.extend(cap.positions);
+                m.colors.extend(cap.colors);
+                m.triangles
+                    .extend(cap.triangles.iter().map(|t| t.map(|i| i + base)));
+            }
         }
     }
     report
 }
 
-/// The cap for one scanner, or `None` (see the module notes).
+/// The cap for one scanner (see the module notes), or why there is none:
+/// `Err(true)` when the floor under it is surface already.
 fn disc(
     m: &ColoredMesh,
     up: &[([f32; 3], f32, usize)],
     o: [f32; 3],
     p: &CapParams,
-) -> Option<ColoredMesh> {
+) -> Result<ColoredMesh, bool> {
     let reach = p.max_radius as f32;
     let cell = p.cell as f32;
     let near = |c: &[f32; 3]| (c[0] - o[0]).powi(2) + (c[1] - o[1]).powi(2) <= reach * reach;
@@ -112,7 +125,7 @@ fn disc(
             .sum::<f32>()
     };
     let most = bins.keys().map(|&b| band(b)).fold(0f32, f32::max);
-    let bin = *bins.keys().find(|&&b| band(b) >= most / 3.0)?;
+    let bin = *bins.keys().find(|&&b| band(b) >= most / 3.0).ok_or(false)?;
     let (mut sum, mut weight) = (0f32, 0f32);
     for (c, a, _) in up.iter().filter(|(c, ..)| near(c)) {
         if (c[2] - (bin as f32 + 0.5) * 0.02).abs() <= 0.02 {
@@ -165,7 +178,7 @@ fn disc(
         }
     }
     if covered[index(0, 0)] {
-        return None;
+        return Err(true);
     }
     // Walls and furniture between knee and head height: the XY tracks of
     // their faces' edges (a wall's faces project onto its line).
@@ -229,12 +242,12 @@ fn disc(
         }
     }
     if open > 18 || edges.len() < 18 {
-        return None;
+        return Err(false);
     }
     edges.sort_by(f32::total_cmp);
     let edge = edges[edges.len() / 2];
     if edge < 2.0 * cell {
-        return None;
+        return Err(false);
     }
     // Unseen, unblocked cells reached from the centre, within a cell of
     // the edge.
@@ -299,7 +312,7 @@ fn disc(
             out.triangles.push([a, c, d]);
         }
     }
-    Some(out)
+    Ok(out)
 }
 
 /// Whether `q` lies in the XY projection of triangle `a b c` (either winding).
@@ -432,9 +445,10 @@ mod tests {
         // Another setup saw the floor under this one.
         let mut m = floor(|_, _| false);
         let n = m.triangles.len();
+        let rep = cap_blind_discs(&mut m, &[SCANNER], &CapParams::default());
         assert_eq!(
-            cap_blind_discs(&mut m, &[SCANNER], &CapParams::default()).capped_setups,
-            0
+            (rep.capped_setups, rep.already_closed, rep.left_open),
+            (0, 1, 0)
         );
         assert_eq!(m.triangles.len(), n);
         // The scanner stands by a 3 m drop: floor only on one side, nothing
@@ -442,8 +456,14 @@ mod tests {
         let mut m = floor(|x, y| {
             ((x - 2.0).powi(2) + (y - 2.0).powi(2)).sqrt() < 0.87 || x > 2.2 || y > 2.4
         });
+        let n = m.triangles.len();
         let rep = cap_blind_discs(&mut m, &[SCANNER], &CapParams::default());
-        assert_eq!(rep.capped_setups, 0, "{rep:?}");
+        assert_eq!(
+            (rep.capped_setups, rep.already_closed, rep.left_open),
+            (0, 0, 1),
+            "{rep:?}"
+        );
+        assert_eq!(m.triangles.len(), n);
         // Capping disabled.
         let mut m = floor(|x, y| ((x - 2.0).powi(2) + (y - 2.0).powi(2)).sqrt() < 0.87);
         let off = CapParams {

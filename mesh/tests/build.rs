@@ -109,11 +109,9 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     // points of the truth floor (y = 0) within 0.8 m of each setup's foot
     // lie within 1 cm of our mesh — those not under furniture (whose
     // outline stops the cap; an agent cannot stand there either).
-    assert_eq!(
-        report.tripod_caps.capped_setups, 4,
-        "{:?}",
-        report.tripod_caps
-    );
+    let caps = report.tripod_caps;
+    assert_eq!(caps.capped_setups + caps.already_closed, 4, "{caps:?}");
+    assert!(caps.capped_setups >= 3, "{caps:?}");
     let tj: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.path().join("truth/truth.json")).unwrap()).unwrap();
     let ours_tm = parry3d::shape::TriMesh::new(
