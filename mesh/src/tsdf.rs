@@ -152,51 +152,61 @@ impl Tsdf {
         let v = self.p.voxel;
         let trusted = |g: &[i32; 3]| self.cells.get(g).filter(|c| c.weight >= self.p.min_weight);
         let mut keys: Vec<&[i32; 3]> = self.cells.keys().collect();
-        keys.sort_unstable();
+        // Keys are unique: the parallel sort gives the one order there is.
+        keys.par_sort_unstable();
         // Triangles per cube, in parallel; vertices identified by grid edge.
-        let per_cube: Vec<Vec<[Edge; 3]>> = keys
+        let per_cube: Vec<Vec<([Edge; 3], [(f32, f32); 3])>> = keys
             .par_iter()
             .map(|g| {
                 let mut tris = Vec::new();
-                let corners: Option<Vec<(&Cell, [i32; 3])>> = CUBE
-                    .iter()
-                    .map(|o| {
-                        let k = [g[0] + o[0], g[1] + o[1], g[2] + o[2]];
-                        trusted(&k).map(|c| (c, k))
-                    })
-                    .collect();
-                let Some(corners) = corners else { return tris };
+                // Fixed arrays, not vectors: this runs for every cell.
+                let mut corners = [(0f32, [0i32; 3]); 8];
+                for (c, o) in corners.iter_mut().zip(&CUBE) {
+                    let k = [g[0] + o[0], g[1] + o[1], g[2] + o[2]];
+                    match trusted(&k) {
+                        Some(cell) => *c = (cell.sdf, k),
+                        None => return tris,
+                    }
+                }
                 for tet in TETS {
-                    let q: Vec<(f32, [i32; 3])> = tet
-                        .iter()
-                        .map(|&i| (corners[i].0.sdf, corners[i].1))
-                        .collect();
-                    let inside: Vec<usize> = (0..4).filter(|&i| q[i].0 < 0.0).collect();
-                    let outside: Vec<usize> = (0..4).filter(|&i| q[i].0 >= 0.0).collect();
+                    let q = tet.map(|i| corners[i]);
+                    let (mut inside, mut outside) = ([0usize; 4], [0usize; 4]);
+                    let (mut n_in, mut n_out) = (0, 0);
+                    for (i, c) in q.iter().enumerate() {
+                        if c.0 < 0.0 {
+                            inside[n_in] = i;
+                            n_in += 1;
+                        } else {
+                            outside[n_out] = i;
+                            n_out += 1;
+                        }
+                    }
+                    // The grid edge (low end first) and its ends' SDF values.
                     let edge = |a: usize, b: usize| {
                         if q[a].1 < q[b].1 {
-                            (q[a].1, q[b].1)
+                            ((q[a].1, q[b].1), (q[a].0, q[b].0))
                         } else {
-                            (q[b].1, q[a].1)
+                            ((q[b].1, q[a].1), (q[b].0, q[a].0))
                         }
                     };
-                    match inside.len() {
+                    let tri = |x: [(Edge, (f32, f32)); 3]| (x.map(|e| e.0), x.map(|e| e.1));
+                    match n_in {
                         1 | 3 => {
-                            let (lone, rest) = if inside.len() == 1 {
-                                (inside[0], outside.clone())
+                            let (lone, rest) = if n_in == 1 {
+                                (inside[0], outside)
                             } else {
-                                (outside[0], inside.clone())
+                                (outside[0], inside)
                             };
-                            tris.push([
+                            tris.push(tri([
                                 edge(lone, rest[0]),
                                 edge(lone, rest[1]),
                                 edge(lone, rest[2]),
-                            ]);
+                            ]));
                         }
                         2 => {
                             let (a, b, c, d) = (inside[0], inside[1], outside[0], outside[1]);
-                            tris.push([edge(a, c), edge(a, d), edge(b, d)]);
-                            tris.push([edge(a, c), edge(b, d), edge(b, c)]);
+                            tris.push(tri([edge(a, c), edge(a, d), edge(b, d)]));
+                            tris.push(tri([edge(a, c), edge(b, d), edge(b, c)]));
                         }
                         _ => {}
                     }
@@ -227,7 +237,7 @@ impl Tsdf {
                 })
             })
         };
-        for tri_edges in per_cube.into_iter().flatten() {
+        for (tri_edges, sdf) in per_cube.into_iter().flatten() {
             let mut t = [
                 vertex(tri_edges[0], &mut mesh),
                 vertex(tri_edges[1], &mut mesh),
@@ -239,7 +249,7 @@ impl Tsdf {
             // Face the free side: the normal follows the SDF gradient.
             let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
             let n = cross(sub(b, a), sub(c, a));
-            let grad = self.gradient(&tri_edges);
+            let grad = gradient(&tri_edges, &sdf);
             if n[0] * grad[0] + n[1] * grad[1] + n[2] * grad[2] < 0.0 {
                 t.swap(1, 2);
             }
@@ -247,18 +257,19 @@ impl Tsdf {
         }
         mesh
     }
+}
 
-    /// Direction of increasing SDF across the grid edges of one triangle.
-    fn gradient(&self, edges: &[Edge; 3]) -> [f32; 3] {
-        let mut g = [0f32; 3];
-        for (a, b) in edges {
-            let (sa, sb) = (self.cells[a].sdf, self.cells[b].sdf);
-            for k in 0..3 {
-                g[k] += (sb - sa) * (b[k] - a[k]) as f32;
-            }
+/// Direction of increasing SDF across the grid edges of one triangle, from
+/// the ends' values (carried from the parallel pass: looking 6 cells up in
+/// the grid's map per triangle was half the serial weld).
+fn gradient(edges: &[Edge; 3], sdf: &[(f32, f32); 3]) -> [f32; 3] {
+    let mut g = [0f32; 3];
+    for ((a, b), (sa, sb)) in edges.iter().zip(sdf) {
+        for k in 0..3 {
+            g[k] += (sb - sa) * (b[k] - a[k]) as f32;
         }
-        g
     }
+    g
 }
 
 #[cfg(test)]
