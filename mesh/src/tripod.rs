@@ -51,6 +51,10 @@ pub struct CapReport {
     pub cap_area_m2: f64,
 }
 
+/// The largest search radius accepted (m): the grid round a scanner is
+/// (2r / cell)² cells.
+pub const MAX_RADIUS: f64 = 5.0;
+
 /// How far below the floor the cap lies (m).
 const SINK: f32 = 0.004;
 /// Faces within this height of the floor count as floor (m).
@@ -107,8 +111,8 @@ fn disc(
     o: [f32; 3],
     p: &CapParams,
 ) -> Result<ColoredMesh, bool> {
-    let reach = p.max_radius as f32;
-    let cell = p.cell as f32;
+    let reach = p.max_radius.min(MAX_RADIUS) as f32;
+    let cell = p.cell.max(0.01) as f32;
     let near = |c: &[f32; 3]| (c[0] - o[0]).powi(2) + (c[1] - o[1]).powi(2) <= reach * reach;
     // Floor height: the lowest 2 cm bin (with its neighbours) holding at
     // least a third of the largest such upward area, half a metre or more

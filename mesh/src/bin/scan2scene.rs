@@ -280,6 +280,11 @@ fn run(cli: Cli) -> Result<()> {
             ] {
                 anyhow::ensure!(v.is_finite() && v >= 0.0, "{what} must be ≥ 0, got {v}");
             }
+            anyhow::ensure!(
+                max_tripod_cap_radius <= mesh::tripod::MAX_RADIUS,
+                "--max-tripod-cap-radius must be at most {} m (a scanner's blind disc is about 1 m), got {max_tripod_cap_radius}",
+                mesh::tripod::MAX_RADIUS
+            );
             let crop = match crop {
                 None => None,
                 Some(c) => {
