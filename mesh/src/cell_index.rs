@@ -24,6 +24,9 @@ pub struct CellIndex {
     /// the run ends where the next cell's starts).
     cells: Vec<(u64, u32)>,
     lookup: GridMap<u64, u32>,
+    /// Cells along the widest axis (coordinates start at 0): a ring this
+    /// wide holds every point.
+    extent: i64,
 }
 
 const BITS: u32 = 21;
@@ -102,6 +105,7 @@ impl CellIndex {
             sorted,
             cells,
             lookup,
+            extent: top.into_iter().max().unwrap_or(0),
         }
     }
 
@@ -153,19 +157,6 @@ impl CellIndex {
                 }
             }
         }
-    }
-
-    /// Cells along the widest axis: a ring this wide holds every point.
-    fn extent(&self) -> i64 {
-        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-        for c in &self.cells {
-            let q = unpack(c.0);
-            for i in 0..3 {
-                lo[i] = lo[i].min(q[i]);
-                hi[i] = hi[i].max(q[i]);
-            }
-        }
-        (0..3).map(|i| hi[i] - lo[i]).max().unwrap_or(0)
     }
 
     /// `f(state, cell, points, ids, results)` for every cell holding a
@@ -334,7 +325,7 @@ pub fn knn_mean_distances(points: &[[f32; 3]], k: usize, cell_hint: f32) -> Vec<
     }
     let cell = cell_hint.max(1e-6);
     let index = CellIndex::new(points, cell);
-    let extent = index.extent();
+    let extent = index.extent;
     let first = index.per_cell(
         None,
         || (Block::default(), Vec::new(), Vec::new()),

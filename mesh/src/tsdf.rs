@@ -38,6 +38,9 @@ type Update = ([i32; 3], f32, [u8; 3]);
 /// A grid edge, its end points ordered: vertices are identified by it.
 type Edge = ([i32; 3], [i32; 3]);
 
+/// An extracted triangle's grid edges and their ends' SDF values.
+type TriEdges = ([Edge; 3], [(f32, f32); 3]);
+
 #[derive(Clone, Copy, Debug, Default)]
 struct Cell {
     sdf: f32,
@@ -155,7 +158,7 @@ impl Tsdf {
         // Keys are unique: the parallel sort gives the one order there is.
         keys.par_sort_unstable();
         // Triangles per cube, in parallel; vertices identified by grid edge.
-        let per_cube: Vec<Vec<([Edge; 3], [(f32, f32); 3])>> = keys
+        let per_cube: Vec<Vec<TriEdges>> = keys
             .par_iter()
             .map(|g| {
                 let mut tris = Vec::new();

@@ -31,6 +31,21 @@ pub struct Cell {
     pub setup: (u32, u32),
 }
 
+impl Cell {
+    /// One more point: the latest setup's id, with the points counted so
+    /// far (a grid's own points are all its setup's until merged).
+    #[inline]
+    fn add(&mut self, r: &Pending) {
+        for k in 0..3 {
+            self.sum[k] += r.offset[k];
+            self.color[k] += r.color[k] as u32;
+        }
+        self.intensity += r.intensity;
+        self.count += 1;
+        self.setup = (r.setup, self.setup.1 + 1);
+    }
+}
+
 /// A point waiting to be reduced: 32 bytes.
 #[derive(Clone, Copy, Debug, Default)]
 struct Pending {
@@ -136,17 +151,10 @@ impl VoxelGrid {
         centre_of(self.size, self.origin, k)
     }
 
-    fn add_far(&mut self, p: [f64; 3], intensity: f32, color: [u8; 3], setup: u32) {
+    /// `r`, the record of `p`, into the map of far voxels.
+    fn add_far(&mut self, p: [f64; 3], r: &Pending) {
         let key = self.key(p);
-        let centre = self.centre(key);
-        let c = self.far.entry(key).or_default();
-        for k in 0..3 {
-            c.sum[k] += (p[k] - centre[k]) as f32;
-            c.color[k] += color[k] as u32;
-        }
-        c.intensity += intensity;
-        c.count += 1;
-        c.setup = (setup, c.setup.1 + 1);
+        self.far.entry(key).or_default().add(r);
     }
 
     fn reserve(&mut self) {
@@ -161,7 +169,7 @@ impl VoxelGrid {
     pub fn add(&mut self, p: [f64; 3], intensity: f32, color: [u8; 3], setup: u32) {
         let r = record(self.size, self.origin, p, intensity, color, setup);
         if r.key == FAR {
-            return self.add_far(p, intensity, color, setup);
+            return self.add_far(p, &r);
         }
         self.reserve();
         let (x, y) = (x_of(r.key), y_of(r.key));
@@ -231,7 +239,7 @@ impl VoxelGrid {
             if far {
                 for (j, _) in keys.iter().enumerate().filter(|(_, &k)| k == FAR) {
                     let (p, intensity, color) = point(done + j);
-                    self.add_far(p, intensity, color, setup);
+                    self.add_far(p, &record(size, origin, p, intensity, color, setup));
                 }
             }
             let keys = &keys;
@@ -494,14 +502,7 @@ fn reduce_partition(recs: &[Pending], table: &mut Vec<u32>, out: &mut Vec<(u64, 
                 h = (h + 1) & slots;
                 continue;
             }
-            let c = &mut out[start + table[h] as usize].1;
-            for k in 0..3 {
-                c.sum[k] += r.offset[k];
-                c.color[k] += r.color[k] as u32;
-            }
-            c.intensity += r.intensity;
-            c.count += 1;
-            c.setup = (r.setup, c.count);
+            out[start + table[h] as usize].1.add(r);
             break;
         }
     }
