@@ -29,7 +29,7 @@ def fscore(mesh):
     return {f"{r['threshold'] * 100:.0f}cm": round(r["f"], 4) for r in json.loads(out)}
 
 t = time.perf_counter()
-subprocess.run([f"{b}/scan2scene", "build", f"{sample}/scans.e57", "--out", f"{work}/built"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+subprocess.run([f"{b}/scan2scene", "build", f"{sample}/scans.e57", "--out", f"{work}/built", "--force"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 t_ours = time.perf_counter() - t
 f_ours = fscore(f"{work}/built/scene.glb")
 
@@ -42,5 +42,9 @@ mesh.remove_vertices_by_mask(dens < np.quantile(dens, 0.05))
 t_poisson = time.perf_counter() - t
 o3d.io.write_triangle_mesh(f"{work}/poisson.ply", mesh)
 f_poisson = fscore(f"{work}/poisson.ply")
+stage = dict(json.load(open(f"{work}/built/timings.json"))["seconds"])
+t_surface = stage["tsdf"] + stage["extract"]
 print(f"scan2scene build (whole command): {t_ours:.1f} s  F {f_ours}")
+print(f"  surface reconstruction (tsdf {stage['tsdf']:.1f} s + extract {stage['extract']:.1f} s): {t_surface:.1f} s")
 print(f"Open3D Poisson depth 9 (reconstruction only, {len(pcd.points):,} oriented points): {t_poisson:.1f} s  F {f_poisson}")
+print(f"ratio surface reconstruction / Poisson: {t_surface / t_poisson:.2f} (target <= 1)")

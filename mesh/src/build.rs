@@ -444,7 +444,7 @@ pub fn build_with_progress(
         progress.advance(c.points.len() as u64);
     }
     stages.begin("extract", 0);
-    let extracted = tsdf.extract();
+    let extracted = tsdf.extract().map_err(BuildError::Input)?;
     if extracted.triangles.is_empty() {
         return Err(BuildError::Input(
             "no surface could be extracted (too few overlapping observations)".into(),
