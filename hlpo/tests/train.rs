@@ -227,6 +227,7 @@ fn run_skill(
         out: dir.to_owned(),
         resume,
         device: burn::tensor::Device::flex(),
+        processes: None,
     };
     train::run(opts, data.clone(), &mut |_| {}).unwrap()
 }
@@ -296,6 +297,7 @@ fn bad_runs_are_refused_with_the_reason() {
         out: out.clone(),
         resume: false,
         device: burn::tensor::Device::flex(),
+        processes: None,
     };
     let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
@@ -310,6 +312,7 @@ fn bad_runs_are_refused_with_the_reason() {
         out: out.clone(),
         resume: true,
         device: burn::tensor::Device::flex(),
+        processes: None,
     };
     let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
@@ -325,6 +328,7 @@ fn bad_runs_are_refused_with_the_reason() {
         out: dir.path().join("none"),
         resume: true,
         device: burn::tensor::Device::flex(),
+        processes: None,
     };
     let e = train::run(opts, data, &mut |_| {})
         .err()
@@ -357,6 +361,29 @@ fn the_cli_names_unknown_skills_presets_and_devices() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(want), "{args:?}: {err}");
     }
+}
+
+/// Under mpirun (its variables set) a build without MPI would train N
+/// separate copies into one folder: it refuses before reading anything.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn a_build_without_mpi_refuses_to_run_under_an_mpi_launcher() {
+    let bin = env!("CARGO_BIN_EXE_hlpo");
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("r");
+    let out = std::process::Command::new(bin)
+        .args(["train", "pointnav", "--dataset", "nowhere", "--out"])
+        .arg(&run)
+        .env("OMPI_COMM_WORLD_SIZE", "2")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("OMPI_COMM_WORLD_SIZE is set") && err.contains("--features mpi"),
+        "{err}"
+    );
+    assert!(!run.exists());
 }
 
 #[test]

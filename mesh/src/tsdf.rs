@@ -392,9 +392,9 @@ impl SortedGrid {
                 let end = (first + CHUNK).min(n);
                 for (i, &m) in mask.iter().enumerate().take(end).skip(first) {
                     let nb = self.corners(i, &mut cursors);
-                    for code in 1..8 {
+                    for (code, &corner) in nb.iter().enumerate().skip(1) {
                         if m & (1 << code) != 0 {
-                            out[written] = self.crossing(i, nb[code] as usize, code);
+                            out[written] = self.crossing(i, corner as usize, code);
                             written += 1;
                         }
                     }

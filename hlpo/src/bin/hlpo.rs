@@ -92,9 +92,11 @@ struct TrainArgs {
     /// Environment steps, over all workers.
     #[arg(long, default_value_t = 100_000)]
     steps: u64,
-    /// DD-PPO workers (threads), each with the preset's environments.
-    #[arg(long, default_value_t = 1)]
-    workers: usize,
+    /// DD-PPO workers, each with the preset's environments: threads of this
+    /// process (default 1), or under `mpirun -np N` (a build with
+    /// `--features mpi`) one per MPI process, N.
+    #[arg(long)]
+    workers: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Continue the run in --out from its checkpoint.
@@ -265,7 +267,17 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
 }
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
-    use hlpo::rl::{presets, tasks, train};
+    use hlpo::rl::{comm, presets, tasks, train};
+    // First: under mpirun, every process must join the one run or stop.
+    let processes = comm::from_launcher().map_err(|e| anyhow::anyhow!(e))?;
+    let (rank, world) = processes.as_ref().map_or((0, 1), |p| (p.rank(), p.size()));
+    let workers = match (a.workers, &processes) {
+        (Some(w), Some(_)) if w != world => bail!(
+            "--workers {w} under an MPI launcher of {world} processes: one worker per process (leave --workers out)"
+        ),
+        (_, Some(_)) => world,
+        (w, None) => w.unwrap_or(1),
+    };
     let skill: presets::Skill = a.skill.parse().map_err(|e: String| anyhow::anyhow!(e))?;
     let Some(mut preset) = presets::preset(&a.preset, skill) else {
         bail!(
@@ -293,14 +305,13 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     let config = train::TrainConfig {
         task: tasks::TaskParams::for_skill(skill),
         preset,
-        workers: a.workers,
+        workers,
         seed: a.seed,
         steps: a.steps,
         checkpoint_every: a.checkpoint_every,
         window: 100,
     };
-    let per_update = (config.workers * config.preset.envs * config.preset.ppo.rollout) as u64;
-    let bar = if std::io::stderr().is_terminal() {
+    let bar = if std::io::stderr().is_terminal() && rank == 0 {
         ProgressBar::new(a.steps)
     } else {
         ProgressBar::hidden()
@@ -317,6 +328,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         out: a.out.clone(),
         resume: a.resume,
         device,
+        processes,
     };
     let mut last = None;
     let t = train::run(opts, std::sync::Arc::new(data), &mut |m| {
@@ -325,7 +337,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
             "success {:.2} SPL {:.2} reward {:.2}",
             m.success, m.spl, m.reward
         ));
-        if !bar.is_hidden() {
+        if !bar.is_hidden() || rank != 0 {
             return;
         }
         if m.update % 10 == 0 {
@@ -338,8 +350,10 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         last = Some(m.clone());
     })?;
     bar.finish_and_clear();
-    let _ = per_update;
     let m = t.history.last().cloned().or(last);
+    if rank != 0 {
+        return Ok(());
+    }
     if a.json {
         println!("{}", serde_json::to_string(&m)?);
     } else if let Some(m) = m {

@@ -2,6 +2,7 @@
 //! networks, PPO, the skill tasks and their rewards, and the DD-PPO
 //! trainer (`hlpo train`).
 
+pub mod comm;
 pub mod curves;
 pub mod flat;
 pub mod nets;

@@ -2,7 +2,8 @@
 //! replica of the network; every mini-batch they compute gradients, average
 //! them (all-reduce, mean, summed in rank order so every replica gets the
 //! same bits), clip the global norm and take the same AdamW step, so the
-//! replicas stay identical. Workers are threads of one process.
+//! replicas stay identical. Workers are threads of one process, or MPI
+//! processes of one worker each (`rl::comm`); only rank 0 writes files.
 //!
 //! A run folder holds `config.json`, `metrics.jsonl`/`metrics.csv` (one
 //! row per update), `curves.png`, `model.bpk` (burn record of the latest
@@ -11,6 +12,7 @@
 //! replaced atomically every `checkpoint_every` updates; `--resume`
 //! continues from it to the numbers an uninterrupted run gives.
 
+use super::comm::{self, Processes, SingleProcess};
 use super::flat::{self, floats};
 use super::nets::{Inputs, Policy};
 use super::ppo::{self, AdamW, LossTargets};
@@ -66,7 +68,14 @@ fn autodiff_lock() -> std::sync::MutexGuard<'static, ()> {
     AUTODIFF.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Sum in rank order, then divide: every worker computes the same bits.
+/// The gradient all-reduce a worker's update calls.
+pub trait Reduce {
+    /// The mean over all workers of `v`, the same bits on every one.
+    fn mean(&self, rank: usize, v: Vec<f32>) -> Vec<f32>;
+}
+
+/// Worker threads of one process: sum in rank order, then scale
+/// (`comm::mean_in_rank_order`), so every worker computes the same bits.
 pub struct AllReduce {
     workers: usize,
     barrier: Barrier,
@@ -81,28 +90,28 @@ impl AllReduce {
             slots: Mutex::new(vec![Vec::new(); workers]),
         }
     }
+}
 
-    pub fn mean(&self, rank: usize, v: Vec<f32>) -> Vec<f32> {
+impl Reduce for AllReduce {
+    fn mean(&self, rank: usize, v: Vec<f32>) -> Vec<f32> {
         if self.workers == 1 {
             return v;
         }
         self.slots.lock().unwrap()[rank] = v;
         self.barrier.wait();
-        let out = {
-            let slots = self.slots.lock().unwrap();
-            let mut sum = slots[0].clone();
-            for s in &slots[1..] {
-                for (a, b) in sum.iter_mut().zip(s) {
-                    *a += b;
-                }
-            }
-            let k = 1.0 / self.workers as f32;
-            sum.iter_mut().for_each(|x| *x *= k);
-            sum
-        };
+        let out = comm::mean_in_rank_order(self.slots.lock().unwrap().clone());
         // Nobody overwrites a slot before everyone has read them all.
         self.barrier.wait();
         out
+    }
+}
+
+/// One worker per process: the processes' mean.
+struct ProcessReduce<'a>(&'a dyn Processes);
+
+impl Reduce for ProcessReduce<'_> {
+    fn mean(&self, _rank: usize, v: Vec<f32>) -> Vec<f32> {
+        self.0.mean(v)
     }
 }
 
@@ -143,6 +152,38 @@ pub struct UpdateReport {
     pub update_s: f64,
 }
 
+impl UpdateReport {
+    /// For the other processes: floats as bits (a diverged loss is NaN,
+    /// which JSON has no number for).
+    fn to_bytes(&self) -> Vec<u8> {
+        let floats = [
+            self.action_loss,
+            self.value_loss,
+            self.entropy,
+            self.grad_norm,
+            self.rollout_s,
+            self.update_s,
+        ]
+        .map(f64::to_bits);
+        serde_json::to_vec(&(&self.episodes, floats)).expect("a report serialises")
+    }
+
+    fn from_bytes(bytes: &[u8]) -> UpdateReport {
+        let (episodes, f): (Vec<EpisodeStats>, [u64; 6]) =
+            serde_json::from_slice(bytes).expect("a report from a worker of this build");
+        let f = f.map(f64::from_bits);
+        UpdateReport {
+            episodes,
+            action_loss: f[0],
+            value_loss: f[1],
+            entropy: f[2],
+            grad_norm: f[3],
+            rollout_s: f[4],
+            update_s: f[5],
+        }
+    }
+}
+
 struct Rollout {
     frames: Vec<f32>,
     vectors: Vec<f32>,
@@ -158,6 +199,25 @@ struct Rollout {
 }
 
 impl Worker {
+    fn saved_state(&self) -> WorkerState {
+        WorkerState {
+            rng: self.rng.state(),
+            envs: self.envs.iter().map(|e| e.state()).collect(),
+            masks: self.masks.clone(),
+            rnn_state: self.state.clone(),
+        }
+    }
+
+    /// FNV-1a over the parameters and optimiser state: replicas must agree.
+    fn fingerprint(&self) -> u64 {
+        let params = self.params.iter().flat_map(|x| x.to_bits().to_le_bytes());
+        params
+            .chain(self.opt.to_bytes())
+            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+            })
+    }
+
     fn fill_inputs(&mut self, preset: &Preset) {
         self.frames.clear();
         self.vectors.clear();
@@ -259,7 +319,12 @@ impl Worker {
     }
 
     /// One rollout and PPO's epochs over it.
-    pub fn iterate(&mut self, preset: &Preset, reduce: &AllReduce, run_steps: u64) -> UpdateReport {
+    pub fn iterate<R: Reduce + ?Sized>(
+        &mut self,
+        preset: &Preset,
+        reduce: &R,
+        run_steps: u64,
+    ) -> UpdateReport {
         for e in &mut self.envs {
             e.run_steps = run_steps;
         }
@@ -506,7 +571,9 @@ impl Checkpoint {
 pub struct Trainer {
     pub config: TrainConfig,
     pub data: Arc<TaskData>,
+    /// This process's workers: all of them, or under MPI the one of its rank.
     pub workers: Vec<Worker>,
+    processes: Box<dyn Processes>,
     pub update: usize,
     pub env_steps: u64,
     episodes: usize,
@@ -537,14 +604,34 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
 }
 
 impl Trainer {
+    /// A trainer whose workers are threads of this process.
     pub fn new(
         config: TrainConfig,
         data: Arc<TaskData>,
         device: Device,
     ) -> Result<Trainer, TrainError> {
+        Self::with_processes(config, data, device, Box::new(SingleProcess))
+    }
+
+    /// A trainer on `processes`: with more than one, this process runs the
+    /// worker of its rank (`config.workers` must be their number).
+    pub fn with_processes(
+        config: TrainConfig,
+        data: Arc<TaskData>,
+        device: Device,
+        processes: Box<dyn Processes>,
+    ) -> Result<Trainer, TrainError> {
         let p = &config.preset;
         if config.workers == 0 {
             return Err(TrainError::Setup("--workers must be at least 1".into()));
+        }
+        let distributed = processes.size() > 1;
+        if distributed && config.workers != processes.size() {
+            return Err(TrainError::Setup(format!(
+                "{} workers asked for on {} MPI processes: one worker per process",
+                config.workers,
+                processes.size()
+            )));
         }
         if p.envs % p.ppo.minibatches.max(1) != 0 || p.envs < p.ppo.minibatches {
             return Err(TrainError::Setup(format!(
@@ -563,10 +650,22 @@ impl Trainer {
         // burn's initialisers draw from a global generator: seeded here,
         // once, and the replicas copy the first.
         ad.seed(config.seed);
-        let model = flat::renumber(p.net.init(&ad));
-        let params = flat::params(&model);
+        let mut model = flat::renumber(p.net.init(&ad));
+        let mut params = flat::params(&model);
+        if distributed {
+            // Every process initialised from the same seed; rank 0's copy
+            // makes sure (cheap, once).
+            let bytes: Vec<u8> = params.iter().flat_map(|x| x.to_le_bytes()).collect();
+            params = floats_from_bytes(&processes.broadcast(bytes));
+            model = flat::load(model, &params);
+        }
+        let ranks = if distributed {
+            processes.rank()..processes.rank() + 1
+        } else {
+            0..config.workers
+        };
         let mut workers = Vec::new();
-        for rank in 0..config.workers {
+        for rank in ranks {
             let mut envs = Vec::new();
             for i in 0..p.envs {
                 let rng = Rng::new(config.seed, &format!("{}-env-{rank}-{i}", p.skill.name()));
@@ -597,6 +696,7 @@ impl Trainer {
             config,
             data,
             workers,
+            processes,
             update: 0,
             env_steps: 0,
             episodes: 0,
@@ -610,11 +710,22 @@ impl Trainer {
         (self.config.workers * self.config.preset.envs * self.config.preset.ppo.rollout) as u64
     }
 
+    /// Whether this process writes the run's files (rank 0).
+    pub fn is_root(&self) -> bool {
+        self.processes.rank() == 0
+    }
+
     /// One update on every worker (in parallel) and its metrics row.
     pub fn step(&mut self) -> Metrics {
         let reduce = AllReduce::new(self.workers.len());
         let preset = &self.config.preset;
-        let reports: Vec<UpdateReport> = if self.workers.len() == 1 {
+        let reports: Vec<UpdateReport> = if self.processes.size() > 1 {
+            let local =
+                self.workers[0].iterate(preset, &ProcessReduce(&*self.processes), self.env_steps);
+            // Every process keeps the same metrics: all reports, rank order.
+            let all = self.processes.all_gather(&local.to_bytes());
+            all.iter().map(|b| UpdateReport::from_bytes(b)).collect()
+        } else if self.workers.len() == 1 {
             vec![self.workers[0].iterate(preset, &reduce, self.env_steps)]
         } else {
             std::thread::scope(|s| {
@@ -678,8 +789,37 @@ impl Trainer {
     }
 
     /// Writes `checkpoint/` atomically (into `checkpoint.tmp/`, then
-    /// swapped in) and `model.bpk`.
+    /// swapped in) and `model.bpk`. Every process calls it: the workers'
+    /// states are gathered to rank 0, which writes. First the replicas are
+    /// compared (parameters and optimiser moments): a divergence is an
+    /// error, not a silently wrong run.
     pub fn save(&self, run: &Path) -> Result<(), TrainError> {
+        let local: Vec<(WorkerState, u64)> = self
+            .workers
+            .iter()
+            .map(|w| (w.saved_state(), w.fingerprint()))
+            .collect();
+        let all: Vec<(WorkerState, u64)> = if self.processes.size() > 1 {
+            let bytes = serde_json::to_vec(&local).expect("worker states serialise");
+            self.processes
+                .all_gather(&bytes)
+                .iter()
+                .flat_map(|b| {
+                    serde_json::from_slice::<Vec<(WorkerState, u64)>>(b)
+                        .expect("worker states from this build")
+                })
+                .collect()
+        } else {
+            local
+        };
+        if let Some(k) = all.iter().position(|(_, f)| *f != all[0].1) {
+            return Err(TrainError::Setup(format!(
+                "DD-PPO replicas diverged: worker {k}'s parameters or optimiser state differ from worker 0's"
+            )));
+        }
+        if !self.is_root() {
+            return Ok(());
+        }
         let tmp = run.join("checkpoint.tmp");
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir_all(&tmp).map_err(|e| file_err(&tmp, e))?;
@@ -695,16 +835,7 @@ impl Trainer {
             env_steps: self.env_steps,
             episodes: self.episodes,
             window: self.window.clone(),
-            workers: self
-                .workers
-                .iter()
-                .map(|w| WorkerState {
-                    rng: w.rng.state(),
-                    envs: w.envs.iter().map(|e| e.state()).collect(),
-                    masks: w.masks.clone(),
-                    rnn_state: w.state.clone(),
-                })
-                .collect(),
+            workers: all.into_iter().map(|(w, _)| w).collect(),
         };
         let json = serde_json::to_vec(&ck).expect("checkpoint serialises");
         std::fs::write(tmp.join("state.json"), json).map_err(|e| file_err(&tmp, e))?;
@@ -720,44 +851,80 @@ impl Trainer {
         write_atomic(&run.join("model.bpk"), &model)
     }
 
-    /// Restores the state `save` wrote (the configuration must match).
-    pub fn restore(&mut self, run: &Path) -> Result<(), TrainError> {
+    /// Reads and checks the checkpoint `save` wrote (rank 0's part of a
+    /// restore).
+    fn read_checkpoint(&self, run: &Path) -> Result<SavedCheckpoint, TrainError> {
         let mut dir = run.join("checkpoint");
         if !dir.join("state.json").is_file() && run.join("checkpoint.old/state.json").is_file() {
             // Killed between the two renames: the previous one is whole.
             dir = run.join("checkpoint.old");
         }
         let state_path = dir.join("state.json");
-        let bytes = std::fs::read(&state_path).map_err(|e| file_err(&state_path, e))?;
-        let ck = Checkpoint::parse(
-            &bytes,
-            &self.config,
-            self.data.scenes.len(),
-            self.data.tasks.len(),
-        )
-        .map_err(|e| file_err(&state_path, e))?;
+        let state = std::fs::read(&state_path).map_err(|e| file_err(&state_path, e))?;
+        self.parse_checkpoint(&state)
+            .map_err(|e| file_err(&state_path, e))?;
         let model_path = dir.join("model.bpk");
         let model = self.workers[0]
             .model
             .clone()
             .try_load_file(&model_path)
             .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
-        let params = flat::params(&model);
         let opt_path = dir.join("optimizer.bin");
-        let opt_bytes = std::fs::read(&opt_path).map_err(|e| file_err(&opt_path, e))?;
+        let optimizer = std::fs::read(&opt_path).map_err(|e| file_err(&opt_path, e))?;
+        self.workers[0]
+            .opt
+            .clone()
+            .load_bytes(&optimizer)
+            .map_err(|e| file_err(&opt_path, e))?;
+        Ok(SavedCheckpoint {
+            state_path,
+            state,
+            params: flat::params(&model),
+            optimizer,
+        })
+    }
+
+    fn parse_checkpoint(&self, state: &[u8]) -> Result<Checkpoint, String> {
+        Checkpoint::parse(
+            state,
+            &self.config,
+            self.data.scenes.len(),
+            self.data.tasks.len(),
+        )
+    }
+
+    /// Restores the state `save` wrote (the configuration must match).
+    /// Every process calls it; rank 0 reads the files and sends them.
+    pub fn restore(&mut self, run: &Path) -> Result<(), TrainError> {
+        let saved = if self.processes.size() == 1 {
+            self.read_checkpoint(run)?
+        } else {
+            let mine = if self.is_root() {
+                match self.read_checkpoint(run) {
+                    Ok(c) => c.to_bytes(),
+                    Err(e) => comm::pack(&[b"error", e.to_string().as_bytes()]),
+                }
+            } else {
+                Vec::new()
+            };
+            SavedCheckpoint::from_bytes(&self.processes.broadcast(mine))
+                .map_err(|e| TrainError::Setup(format!("rank 0: {e}")))?
+        };
+        let ck = self
+            .parse_checkpoint(&saved.state)
+            .map_err(|e| file_err(&saved.state_path, e))?;
+        let opt_path = saved.state_path.with_file_name("optimizer.bin");
         let camera_height = self.data.scenes[0].agent.camera_height;
         let p = &self.config.preset;
         let sim = Arc::new(tasks::sim_config(p, &self.config.task, camera_height));
-        for (w, s) in self.workers.iter_mut().zip(&ck.workers) {
+        for w in self.workers.iter_mut() {
+            let s = &ck.workers[w.rank];
             w.opt
-                .load_bytes(&opt_bytes)
+                .load_bytes(&saved.optimizer)
                 .map_err(|e| file_err(&opt_path, e))?;
-            w.params = params.clone();
-            w.model = flat::load(w.model.clone(), &params);
+            w.params = saved.params.clone();
+            w.model = flat::load(w.model.clone(), &saved.params);
             w.rng = Rng::from_state(s.rng);
-            if s.envs.len() != w.envs.len() {
-                return Err(file_err(&state_path, "environment count differs"));
-            }
             w.envs = s
                 .envs
                 .iter()
@@ -771,7 +938,7 @@ impl Trainer {
                     )
                 })
                 .collect::<Result<_, _>>()
-                .map_err(|e| file_err(&state_path, e))?;
+                .map_err(|e| file_err(&saved.state_path, e))?;
             w.masks = s.masks.clone();
             w.state = s.rnn_state.clone();
             w.fill_inputs(p);
@@ -782,6 +949,47 @@ impl Trainer {
         self.window = ck.window;
         Ok(())
     }
+}
+
+/// A checkpoint's files as rank 0 read them, for every process.
+struct SavedCheckpoint {
+    state_path: PathBuf,
+    state: Vec<u8>,
+    params: Vec<f32>,
+    optimizer: Vec<u8>,
+}
+
+impl SavedCheckpoint {
+    fn to_bytes(&self) -> Vec<u8> {
+        let params: Vec<u8> = self.params.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let path = self.state_path.to_string_lossy();
+        comm::pack(&[
+            b"ok",
+            path.as_bytes(),
+            &self.state,
+            &params,
+            &self.optimizer,
+        ])
+    }
+
+    fn from_bytes(bytes: &[u8]) -> Result<SavedCheckpoint, String> {
+        match comm::unpack(bytes).as_deref() {
+            Some([b"ok", path, state, params, optimizer]) => Ok(SavedCheckpoint {
+                state_path: PathBuf::from(String::from_utf8_lossy(path).into_owned()),
+                state: state.to_vec(),
+                params: floats_from_bytes(params),
+                optimizer: optimizer.to_vec(),
+            }),
+            Some([b"error", why]) => Err(String::from_utf8_lossy(why).into_owned()),
+            _ => Err("a garbled checkpoint message".into()),
+        }
+    }
+}
+
+fn floats_from_bytes(b: &[u8]) -> Vec<f32> {
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
 }
 
 /// PointNav's random goals per scene level (besides landmark centres).
@@ -817,6 +1025,8 @@ pub struct RunOptions {
     pub out: PathBuf,
     pub resume: bool,
     pub device: Device,
+    /// MPI's processes (`comm::from_launcher`); `None`: this process alone.
+    pub processes: Option<Box<dyn Processes>>,
 }
 
 fn jsonl(rows: &[Metrics]) -> String {
@@ -858,13 +1068,35 @@ fn csv(rows: &[Metrics]) -> String {
     s
 }
 
-fn write_outputs(t: &Trainer, out: &Path) -> Result<(), TrainError> {
-    t.save(out)?;
-    write_atomic(&out.join("metrics.jsonl"), jsonl(&t.history).as_bytes())?;
-    write_atomic(&out.join("metrics.csv"), csv(&t.history).as_bytes())?;
-    let png =
-        landmarks::render::png_bytes(&super::curves::render(t.config.preset.skill, &t.history));
-    write_atomic(&out.join("curves.png"), &png)
+/// Every process calls it (the checkpoint gathers their states); rank 0
+/// writes, and its outcome is every process's.
+fn write_outputs(t: &Trainer, out: &Path, throughput: &mut String) -> Result<(), TrainError> {
+    let written = t.save(out).and_then(|()| {
+        if !t.is_root() {
+            return Ok(());
+        }
+        write_atomic(&out.join("metrics.jsonl"), jsonl(&t.history).as_bytes())?;
+        write_atomic(&out.join("metrics.csv"), csv(&t.history).as_bytes())?;
+        let skill = t.config.preset.skill;
+        let png = landmarks::render::png_bytes(&super::curves::render(skill, &t.history));
+        write_atomic(&out.join("curves.png"), &png)?;
+        append_throughput(out, throughput)
+    });
+    agreed(&*t.processes, written)
+}
+
+/// Rank 0's outcome on every process (`comm::agree`), as a `TrainError`.
+fn agreed(processes: &dyn Processes, outcome: Result<(), TrainError>) -> Result<(), TrainError> {
+    if processes.size() == 1 {
+        return outcome;
+    }
+    match outcome {
+        Err(e) if processes.rank() == 0 => {
+            let _ = comm::agree(processes, Err(e.to_string()));
+            Err(e)
+        }
+        outcome => comm::agree(processes, outcome).map_err(TrainError::Setup),
+    }
 }
 
 /// Appends the timings gathered since the last checkpoint (they are not
@@ -877,14 +1109,9 @@ fn append_throughput(out: &Path, rows: &mut String) -> Result<(), TrainError> {
     write_atomic(&path, all.as_bytes())
 }
 
-/// Trains (or resumes) a run; `progress` sees every update's metrics.
-pub fn run(
-    opts: RunOptions,
-    data: Arc<TaskData>,
-    progress: &mut dyn FnMut(&Metrics),
-) -> Result<Trainer, TrainError> {
-    let out = &opts.out;
-    let config_path = out.join("config.json");
+/// Checks the run folder against the options (rank 0's part of `run`).
+fn check_run_folder(opts: &RunOptions) -> Result<(), TrainError> {
+    let config_path = opts.out.join("config.json");
     if opts.resume {
         let bytes = std::fs::read(&config_path).map_err(|e| file_err(&config_path, e))?;
         let saved: TrainConfig =
@@ -901,28 +1128,62 @@ pub fn run(
         }
     } else if config_path.exists() {
         return Err(file_err(
-            out,
+            &opts.out,
             "already holds a run: pass --resume to continue it, or another --out",
         ));
     }
+    Ok(())
+}
+
+/// Trains (or resumes) a run; `progress` sees every update's metrics.
+/// Under MPI every process calls it; only rank 0 writes files.
+pub fn run(
+    mut opts: RunOptions,
+    data: Arc<TaskData>,
+    progress: &mut dyn FnMut(&Metrics),
+) -> Result<Trainer, TrainError> {
+    let processes = opts
+        .processes
+        .take()
+        .unwrap_or_else(|| Box::new(SingleProcess));
+    let root = processes.rank() == 0;
+    let checked = if root {
+        check_run_folder(&opts)
+    } else {
+        Ok(())
+    };
+    agreed(&*processes, checked)?;
+    let out = &opts.out;
     // Built before the folder is made: a setup error leaves nothing.
-    let mut t = Trainer::new(opts.config.clone(), data, opts.device)?;
-    std::fs::create_dir_all(out).map_err(|e| file_err(out, e))?;
+    let mut t = Trainer::with_processes(opts.config.clone(), data, opts.device, processes)?;
+    let made = if root {
+        std::fs::create_dir_all(out).map_err(|e| file_err(out, e))
+    } else {
+        Ok(())
+    };
+    agreed(&*t.processes, made)?;
     if opts.resume {
         t.restore(out)?;
-        let path = out.join("metrics.jsonl");
-        let text = std::fs::read_to_string(&path).unwrap_or_default();
-        for line in text.lines() {
-            let m: Metrics = serde_json::from_str(line).map_err(|e| file_err(&path, e))?;
-            if m.update <= t.update {
-                t.history.push(m);
+        if root {
+            let path = out.join("metrics.jsonl");
+            let text = std::fs::read_to_string(&path).unwrap_or_default();
+            for line in text.lines() {
+                let m: Metrics = serde_json::from_str(line).map_err(|e| file_err(&path, e))?;
+                if m.update <= t.update {
+                    t.history.push(m);
+                }
             }
         }
     }
-    write_atomic(
-        &config_path,
-        &serde_json::to_vec_pretty(&opts.config).expect("config serialises"),
-    )?;
+    let config_written = if root {
+        write_atomic(
+            &out.join("config.json"),
+            &serde_json::to_vec_pretty(&opts.config).expect("config serialises"),
+        )
+    } else {
+        Ok(())
+    };
+    agreed(&*t.processes, config_written)?;
     let every = opts.config.checkpoint_every.max(1);
     let mut throughput = String::new();
     while t.env_steps < opts.config.steps {
@@ -935,11 +1196,9 @@ pub fn run(
         );
         progress(&m);
         if t.update % every == 0 {
-            write_outputs(&t, out)?;
-            append_throughput(out, &mut throughput)?;
+            write_outputs(&t, out, &mut throughput)?;
         }
     }
-    write_outputs(&t, out)?;
-    append_throughput(out, &mut throughput)?;
+    write_outputs(&t, out, &mut throughput)?;
     Ok(t)
 }
