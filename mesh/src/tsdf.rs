@@ -164,12 +164,76 @@ struct SortedGrid {
     keys: Vec<u64>,
     sdf: Vec<f32>,
     color: Vec<[f32; 3]>,
-    /// Lowest coordinate per axis: keys hold coordinates relative to it.
-    low: [i32; 3],
+    /// How each axis's coordinate becomes its key field.
+    axes: [AxisCode; 3],
     /// Bit position of the x and y fields (z is in the lowest bits).
     shift_x: u32,
     shift_y: u32,
     voxel: f64,
+}
+
+/// How one axis's grid coordinates become a key field, keeping their order
+/// and keeping neighbours (c, c + 1) one apart.
+enum AxisCode {
+    /// The coordinate minus the lowest one.
+    Offset(i32),
+    /// For grids too wide for offsets (stray returns km away): runs of
+    /// consecutive coordinates keep consecutive fields, a gap between runs
+    /// becomes one empty field.
+    Ranks {
+        /// The distinct coordinates, sorted, and the field of each.
+        values: Vec<i32>,
+        fields: Vec<u64>,
+    },
+}
+
+impl AxisCode {
+    fn ranks(values: Vec<i32>) -> AxisCode {
+        let mut fields = Vec::with_capacity(values.len());
+        let mut field = 0u64;
+        for (i, v) in values.iter().enumerate() {
+            if i > 0 {
+                field += if *v as i64 == values[i - 1] as i64 + 1 {
+                    1
+                } else {
+                    2
+                };
+            }
+            fields.push(field);
+        }
+        AxisCode::Ranks { values, fields }
+    }
+
+    /// The largest field.
+    fn top(&self) -> u64 {
+        match self {
+            AxisCode::Offset(_) => unreachable!("offsets' top comes from the extent"),
+            AxisCode::Ranks { fields, .. } => fields.last().copied().unwrap_or(0),
+        }
+    }
+
+    fn encode(&self, c: i32) -> u64 {
+        match self {
+            AxisCode::Offset(low) => (c as i64 - *low as i64) as u64,
+            AxisCode::Ranks { values, fields } => {
+                fields[values.binary_search(&c).expect("a coordinate of the grid")]
+            }
+        }
+    }
+
+    /// The coordinate of a field that holds grid points.
+    fn decode(&self, f: u64) -> i32 {
+        match self {
+            AxisCode::Offset(low) => (*low as i64 + f as i64) as i32,
+            AxisCode::Ranks { values, fields } => values[fields.partition_point(|&x| x < f)],
+        }
+    }
+}
+
+/// Bits per key field for fields up to `tops`: one more value than the top
+/// must fit, so that +1 never carries into the next field.
+fn field_bits(tops: &[u64; 3]) -> [u32; 3] {
+    tops.map(|t| 64 - (t + 1).leading_zeros())
 }
 
 /// A sign change on a grid edge: the vertex it becomes, if a triangle uses it.
@@ -203,29 +267,33 @@ impl SortedGrid {
                 high[k] = high[k].max(g[k]);
             }
         }
-        // A field holds 0 ..= extent + 1, so that +1 never carries.
-        let bits = [0, 1, 2].map(|k| {
-            let top = (high[k] as i64 - low[k] as i64 + 1).max(1) as u64;
-            64 - top.leading_zeros()
-        });
+        let mut axes = [0, 1, 2].map(|k| AxisCode::Offset(low[k]));
+        let mut tops = [0, 1, 2].map(|k| (high[k] as i64 - low[k] as i64).max(0) as u64);
+        if field_bits(&tops).iter().sum::<u32>() > 64 {
+            // Stray returns kilometres away: close the empty spans.
+            for k in 0..3 {
+                let mut values: Vec<i32> = trusted().map(|(g, _)| g[k]).collect();
+                values.par_sort_unstable();
+                values.dedup();
+                let ranks = AxisCode::ranks(values);
+                tops[k] = ranks.top();
+                axes[k] = ranks;
+            }
+        }
+        let bits = field_bits(&tops);
         if bits.iter().sum::<u32>() > 64 {
             return Err(format!(
-                "the surface grid spans {} × {} × {} cells of {} m, more than one 64-bit key can address; crop the scans",
-                high[0] as i64 - low[0] as i64 + 1,
-                high[1] as i64 - low[1] as i64 + 1,
-                high[2] as i64 - low[2] as i64 + 1,
-                voxel
+                "the surface grid's points of {voxel} m span {} × {} × {} cells with gaps, more than one 64-bit key can address; crop the scans",
+                tops[0] + 1,
+                tops[1] + 1,
+                tops[2] + 1,
             ));
         }
         let (shift_y, shift_x) = (bits[2], bits[2] + bits[1]);
         let mut entries: Vec<(u64, f32, [f32; 3])> = trusted()
             .map(|(g, c)| {
-                let rel = [0, 1, 2].map(|k| (g[k] as i64 - low[k] as i64) as u64);
-                (
-                    (rel[0] << shift_x) | (rel[1] << shift_y) | rel[2],
-                    c.sdf,
-                    c.color,
-                )
+                let f = [0, 1, 2].map(|k| axes[k].encode(g[k]));
+                ((f[0] << shift_x) | (f[1] << shift_y) | f[2], c.sdf, c.color)
             })
             .collect();
         // Keys are unique: the parallel sort gives the one order there is.
@@ -234,7 +302,7 @@ impl SortedGrid {
             keys: entries.par_iter().map(|e| e.0).collect(),
             sdf: entries.par_iter().map(|e| e.1).collect(),
             color: entries.par_iter().map(|e| e.2).collect(),
-            low,
+            axes,
             shift_x,
             shift_y,
             voxel,
@@ -243,12 +311,12 @@ impl SortedGrid {
 
     fn coords(&self, key: u64) -> [i32; 3] {
         let y_mask = (1u64 << (self.shift_x - self.shift_y)) - 1;
-        let rel = [
+        let f = [
             key >> self.shift_x,
             (key >> self.shift_y) & y_mask,
             key & ((1u64 << self.shift_y) - 1),
         ];
-        [0, 1, 2].map(|k| (self.low[k] as i64 + rel[k] as i64) as i32)
+        [0, 1, 2].map(|k| self.axes[k].decode(f[k]))
     }
 
     fn step(&self, code: usize) -> u64 {
@@ -908,16 +976,40 @@ mod tests {
     }
 
     #[test]
-    fn a_grid_too_wide_for_one_key_is_an_error() {
-        let mut t = Tsdf::new(TsdfParams::default());
-        let cell = Cell {
-            sdf: 0.5,
-            weight: 5.0,
-            color: [0.0; 3],
-        };
-        t.cells.insert([i32::MIN, i32::MIN, 0], cell);
-        t.cells.insert([i32::MAX - 1, i32::MAX - 1, 0], cell);
-        let err = t.extract().unwrap_err();
-        assert!(err.contains("4294967295 × 4294967295 × 1 cells"), "{err}");
+    fn grids_too_wide_for_offsets_extract_as_the_serial_weld_does() {
+        // A field and a copy of it near the ends of the coordinate range:
+        // offsets would need 32 + 32 + 31 bits, the ranked axes need few.
+        let mut t = random_field(7, 0.02);
+        let copy: Vec<_> = t.cells.iter().map(|(g, c)| (*g, *c)).collect();
+        for (g, c) in copy {
+            t.cells.insert(
+                [
+                    g[0] + 2_000_000_000,
+                    g[1] - 2_000_000_000,
+                    g[2] + 1_000_000_000,
+                ],
+                c,
+            );
+        }
+        t.cells.insert(
+            [i32::MIN, 0, 0],
+            Cell {
+                sdf: 0.5,
+                weight: 9.0,
+                color: [0.0; 3],
+            },
+        );
+        let (fast, reference) = (t.extract().unwrap(), t.extract_reference());
+        assert!(
+            reference.triangles.len() > 4000,
+            "{}",
+            reference.triangles.len()
+        );
+        assert_same_mesh(&fast, &reference, "wide grid");
+        // Both copies made surface.
+        assert!(
+            fast.positions.iter().any(|p| p[0] > 3.9e7)
+                && fast.positions.iter().any(|p| p[0] < 1.0)
+        );
     }
 }
