@@ -9,7 +9,8 @@
 //! tetrahedra (along the cube's main diagonal, so neighbouring cubes agree)
 //! and places vertices on sign changes, welded by grid edge; triangles face
 //! the free side. Updates are gathered in parallel and applied in point
-//! order, so the result does not depend on the thread schedule.
+//! order (per shard of grid points, the shards in parallel), so the result
+//! does not depend on the thread schedule.
 
 use crate::grid_hash::GridMap;
 use crate::vec3::{cross, sub};
@@ -46,7 +47,22 @@ struct Cell {
 
 pub struct Tsdf {
     p: TsdfParams,
-    cells: GridMap<[i32; 3], Cell>,
+    /// Grid points in `SHARDS` maps by `shard_of`, so that updates are
+    /// applied to the shards in parallel (each in point order).
+    cells: Vec<GridMap<[i32; 3], Cell>>,
+}
+
+const SHARDS: usize = 16;
+/// Rays per parallel task of the integration.
+const RAYS_PER_TASK: usize = 4096;
+
+/// A grid point's shard: a hash independent of the maps' own (keys of one
+/// shard sharing low hash bits would crowd a few of its buckets).
+fn shard_of(g: &[i32; 3]) -> usize {
+    let h = (g[0] as u32).wrapping_mul(0x9e37_79b1)
+        ^ (g[1] as u32).wrapping_mul(0x85eb_ca77)
+        ^ (g[2] as u32).wrapping_mul(0xc2b2_ae3d);
+    (h >> 28) as usize
 }
 
 /// A triangle mesh with per-vertex colours, in the frame of the input points.
@@ -61,16 +77,20 @@ impl Tsdf {
     pub fn new(p: TsdfParams) -> Self {
         Self {
             p,
-            cells: GridMap::default(),
+            cells: vec![GridMap::default(); SHARDS],
         }
     }
 
     pub fn len(&self) -> usize {
-        self.cells.len()
+        self.cells.iter().map(|m| m.len()).sum()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
+        self.cells.iter().all(|m| m.is_empty())
+    }
+
+    fn cells(&self) -> impl Iterator<Item = (&[i32; 3], &Cell)> {
+        self.cells.iter().flat_map(|m| m.iter())
     }
 
     /// Fuse one setup's returns seen from `origin`.
@@ -80,58 +100,84 @@ impl Tsdf {
             .chunks(1 << 18)
             .zip(colors.chunks(1 << 18).chain(std::iter::repeat(&[][..])))
         {
-            let updates: Vec<Vec<Update>> = block
-                .par_iter()
+            // Per task of rays, their updates by shard in point order; then
+            // the shards in parallel, each applying its updates in order.
+            let updates: Vec<Vec<Vec<Update>>> = block
+                .par_chunks(RAYS_PER_TASK)
                 .enumerate()
-                .map(|(i, p)| {
-                    let d = [
-                        p[0] as f64 - origin[0],
-                        p[1] as f64 - origin[1],
-                        p[2] as f64 - origin[2],
-                    ];
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let mut out = Vec::new();
-                    if r < 1e-6 {
-                        return out;
+                .map(|(task, rays)| {
+                    let mut by_shard = vec![Vec::new(); SHARDS];
+                    for (j, p) in rays.iter().enumerate() {
+                        // Points without a colour (fewer colours given) vote black.
+                        let c = cols
+                            .get(task * RAYS_PER_TASK + j)
+                            .copied()
+                            .unwrap_or([0; 3]);
+                        ray_updates(origin, p, c, v, t, |u| by_shard[shard_of(&u.0)].push(u));
                     }
-                    let dir = d.map(|x| x / r);
-                    let c = cols.get(i).copied().unwrap_or([0; 3]);
-                    let mut last = None;
-                    let mut s = (r - t).max(0.0);
-                    while s <= r + t {
-                        let g = [0, 1, 2].map(|k| ((origin[k] + dir[k] * s) / v).round() as i32);
-                        if last != Some(g) {
-                            last = Some(g);
-                            let gp = g.map(|x| x as f64 * v);
-                            let dist = ((gp[0] - origin[0]).powi(2)
-                                + (gp[1] - origin[1]).powi(2)
-                                + (gp[2] - origin[2]).powi(2))
-                            .sqrt();
-                            let sdf = ((r - dist) / t).clamp(-1.0, 1.0);
-                            out.push((g, sdf as f32, c));
-                        }
-                        s += v * 0.5;
-                    }
-                    out
+                    by_shard
                 })
                 .collect();
-            for u in updates.into_iter().flatten() {
-                let cell = self.cells.entry(u.0).or_default();
-                let w = cell.weight;
-                cell.sdf = (cell.sdf * w + u.1) / (w + 1.0);
-                for k in 0..3 {
-                    cell.color[k] = (cell.color[k] * w + u.2[k] as f32) / (w + 1.0);
-                }
-                cell.weight = w + 1.0;
-            }
+            self.cells
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(shard, cells)| {
+                    for u in updates.iter().flat_map(|chunk| &chunk[shard]) {
+                        let cell = cells.entry(u.0).or_default();
+                        let w = cell.weight;
+                        cell.sdf = (cell.sdf * w + u.1) / (w + 1.0);
+                        for k in 0..3 {
+                            cell.color[k] = (cell.color[k] * w + u.2[k] as f32) / (w + 1.0);
+                        }
+                        cell.weight = w + 1.0;
+                    }
+                });
         }
     }
 
     /// The zero level set of the trusted grid points. Errors only when the
     /// grid spans too many cells for one 64-bit key (tens of km per axis).
     pub fn extract(&self) -> Result<ColoredMesh, String> {
-        let grid = SortedGrid::new(&self.cells, self.p.min_weight, self.p.voxel)?;
+        let grid = SortedGrid::new(self, self.p.min_weight, self.p.voxel)?;
         Ok(grid.extract())
+    }
+}
+
+/// One ray's votes: the grid points nearest the ray within ±truncation of
+/// its return `p`, each with its normalised projective SDF.
+fn ray_updates(
+    origin: [f64; 3],
+    p: &[f32; 3],
+    c: [u8; 3],
+    v: f64,
+    t: f64,
+    mut emit: impl FnMut(Update),
+) {
+    let d = [
+        p[0] as f64 - origin[0],
+        p[1] as f64 - origin[1],
+        p[2] as f64 - origin[2],
+    ];
+    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if r < 1e-6 {
+        return;
+    }
+    let dir = d.map(|x| x / r);
+    let mut last = None;
+    let mut s = (r - t).max(0.0);
+    while s <= r + t {
+        let g = [0, 1, 2].map(|k| ((origin[k] + dir[k] * s) / v).round() as i32);
+        if last != Some(g) {
+            last = Some(g);
+            let gp = g.map(|x| x as f64 * v);
+            let dist = ((gp[0] - origin[0]).powi(2)
+                + (gp[1] - origin[1]).powi(2)
+                + (gp[2] - origin[2]).powi(2))
+            .sqrt();
+            let sdf = ((r - dist) / t).clamp(-1.0, 1.0);
+            emit((g, sdf as f32, c));
+        }
+        s += v * 0.5;
     }
 }
 
@@ -258,8 +304,8 @@ struct Tri {
 type FirstUses = (Vec<(u32, u32)>, u32);
 
 impl SortedGrid {
-    fn new(cells: &GridMap<[i32; 3], Cell>, min_weight: f32, voxel: f64) -> Result<Self, String> {
-        let trusted = || cells.iter().filter(|(_, c)| c.weight >= min_weight);
+    fn new(tsdf: &Tsdf, min_weight: f32, voxel: f64) -> Result<Self, String> {
+        let trusted = || tsdf.cells().filter(|(_, c)| c.weight >= min_weight);
         let (mut low, mut high) = ([i32::MAX; 3], [i32::MIN; 3]);
         for (g, _) in trusted() {
             for k in 0..3 {
@@ -684,6 +730,16 @@ fn gradient(edges: &[(usize, (f32, f32)); 3]) -> [f32; 3] {
 mod tests {
     use super::*;
 
+    impl Tsdf {
+        fn cell(&self, g: &[i32; 3]) -> Option<&Cell> {
+            self.cells[shard_of(g)].get(g)
+        }
+
+        fn insert(&mut self, g: [i32; 3], c: Cell) {
+            self.cells[shard_of(&g)].insert(g, c);
+        }
+    }
+
     /// A grid edge, its end points ordered.
     type Edge = ([i32; 3], [i32; 3]);
     /// An extracted triangle's grid edges and their ends' SDF values.
@@ -714,9 +770,8 @@ mod tests {
                 [0, 6, 5, 1],
             ];
             let v = self.p.voxel;
-            let trusted =
-                |g: &[i32; 3]| self.cells.get(g).filter(|c| c.weight >= self.p.min_weight);
-            let mut keys: Vec<&[i32; 3]> = self.cells.keys().collect();
+            let trusted = |g: &[i32; 3]| self.cell(g).filter(|c| c.weight >= self.p.min_weight);
+            let mut keys: Vec<&[i32; 3]> = self.cells().map(|(g, _)| g).collect();
             // Keys are unique: the parallel sort gives the one order there is.
             keys.par_sort_unstable();
             // Triangles per cube, in parallel; vertices identified by grid edge.
@@ -785,7 +840,7 @@ mod tests {
             let mut at_position: GridMap<[i64; 3], u32> = GridMap::default();
             let mut vertex = |e: Edge, mesh: &mut ColoredMesh| -> u32 {
                 *index.entry(e).or_insert_with(|| {
-                    let (a, b) = (&self.cells[&e.0], &self.cells[&e.1]);
+                    let (a, b) = (self.cell(&e.0).unwrap(), self.cell(&e.1).unwrap());
                     let t = (a.sdf / (a.sdf - b.sdf)).clamp(0.0, 1.0) as f64;
                     let p = [0, 1, 2]
                         .map(|k| ((e.0[k] as f64 + t * (e.1[k] - e.0[k]) as f64) * v) as f32);
@@ -895,7 +950,7 @@ mod tests {
                         2.0 + (random(&mut s) * 3.0).floor() as f32
                     };
                     let color = [0, 1, 2].map(|_| (random(&mut s) * 255.0) as f32);
-                    t.cells.insert([x, y, z], Cell { sdf, weight, color });
+                    t.insert([x, y, z], Cell { sdf, weight, color });
                 }
             }
         }
@@ -980,9 +1035,9 @@ mod tests {
         // A field and a copy of it near the ends of the coordinate range:
         // offsets would need 32 + 32 + 31 bits, the ranked axes need few.
         let mut t = random_field(7, 0.02);
-        let copy: Vec<_> = t.cells.iter().map(|(g, c)| (*g, *c)).collect();
+        let copy: Vec<_> = t.cells().map(|(g, c)| (*g, *c)).collect();
         for (g, c) in copy {
-            t.cells.insert(
+            t.insert(
                 [
                     g[0] + 2_000_000_000,
                     g[1] - 2_000_000_000,
@@ -991,7 +1046,7 @@ mod tests {
                 c,
             );
         }
-        t.cells.insert(
+        t.insert(
             [i32::MIN, 0, 0],
             Cell {
                 sdf: 0.5,
