@@ -52,6 +52,7 @@ pub struct Tsdf {
     cells: Vec<GridMap<[i32; 3], Cell>>,
 }
 
+/// A power of two: `shard_of` takes the top bits of a hash.
 const SHARDS: usize = 16;
 /// Rays per parallel task of the integration.
 const RAYS_PER_TASK: usize = 4096;
@@ -62,7 +63,7 @@ fn shard_of(g: &[i32; 3]) -> usize {
     let h = (g[0] as u32).wrapping_mul(0x9e37_79b1)
         ^ (g[1] as u32).wrapping_mul(0x85eb_ca77)
         ^ (g[2] as u32).wrapping_mul(0xc2b2_ae3d);
-    (h >> 28) as usize
+    (h >> (32 - SHARDS.ilog2())) as usize
 }
 
 /// A triangle mesh with per-vertex colours, in the frame of the input points.
@@ -135,8 +136,9 @@ impl Tsdf {
         }
     }
 
-    /// The zero level set of the trusted grid points. Errors only when the
-    /// grid spans too many cells for one 64-bit key (tens of km per axis).
+    /// The zero level set of the trusted grid points. Errors only when even
+    /// ranked coordinates (`AxisCode`) need more than one 64-bit key: about
+    /// a million distinct, scattered coordinates on every axis.
     pub fn extract(&self) -> Result<ColoredMesh, String> {
         let grid = SortedGrid::new(self, self.p.min_weight, self.p.voxel)?;
         Ok(grid.extract())
