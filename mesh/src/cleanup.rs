@@ -550,6 +550,13 @@ mod tests {
         m.triangles.iter().map(|t| area(m, t)).sum()
     }
 
+    fn assert_every_face_faces_up(m: &ColoredMesh) {
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            assert!(cross(sub(b, a), sub(c, a))[2] > 0.0, "every face faces up");
+        }
+    }
+
     #[test]
     fn a_floor_hole_is_closed_facing_up_and_the_outer_rim_stays_open() {
         // 2 m × 2 m floor with a 0.6 m × 0.4 m hole (hand area: 4 − 0.24).
@@ -560,10 +567,7 @@ mod tests {
         // The outer rim (perimeter 8 m, within the limit) is not closed:
         // its patch would face down, against the floor around it.
         assert!((total_area(&m) - 4.0).abs() < 1e-3, "{}", total_area(&m));
-        for t in &m.triangles {
-            let [a, b, c] = t.map(|i| m.positions[i as usize]);
-            assert!(cross(sub(b, a), sub(c, a))[2] > 0.0, "every face faces up");
-        }
+        assert_every_face_faces_up(&m);
     }
 
     #[test]
@@ -580,10 +584,7 @@ mod tests {
         let r = clean_mesh(&mut m, &CleanupParams::default());
         assert_eq!(r.holes_filled, 2, "{r:?}");
         assert!((total_area(&m) - 4.0).abs() < 1e-3, "{}", total_area(&m));
-        for t in &m.triangles {
-            let [a, b, c] = t.map(|i| m.positions[i as usize]);
-            assert!(cross(sub(b, a), sub(c, a))[2] > 0.0, "every face faces up");
-        }
+        assert_every_face_faces_up(&m);
     }
 
     #[test]

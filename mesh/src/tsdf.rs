@@ -490,15 +490,11 @@ impl SortedGrid {
         };
         // 2. The crossings, and each complete cube's triangles.
         let mut crossings = vec![Crossing::default(); total as usize];
-        let mut slices = Vec::with_capacity(chunks.len());
-        let mut rest = &mut crossings[..];
-        for &first in &chunks {
+        let per_chunk = chunks.iter().map(|&first| {
             let last = (first + CHUNK).min(n);
-            let (head, tail) = rest.split_at_mut((offset[last] - offset[first]) as usize);
-            slices.push(head);
-            rest = tail;
-        }
-        let tris: Vec<Vec<Tri>> = slices
+            (offset[last] - offset[first]) as usize
+        });
+        let tris: Vec<Vec<Tri>> = split_by_lengths(&mut crossings, per_chunk)
             .into_par_iter()
             .zip(&chunks)
             .map(|(out, &first)| {
@@ -572,6 +568,7 @@ impl SortedGrid {
             .collect();
         let mut at_position: GridMap<[i64; 3], u32> = GridMap::default();
         let mut vertex_base = Vec::with_capacity(first_uses.len());
+        let mut new_vertices = Vec::with_capacity(first_uses.len());
         let mut n_vertices = 0u32;
         for (near, others) in &first_uses {
             vertex_base.push(n_vertices);
@@ -586,20 +583,14 @@ impl SortedGrid {
                 });
                 vertex_of[x as usize].store(v, Ordering::Relaxed);
             }
+            new_vertices.push((others + new_near) as usize);
             n_vertices += others + new_near;
         }
         let mut positions = vec![[0f32; 3]; n_vertices as usize];
         let mut colors = vec![[0u8; 3]; n_vertices as usize];
-        let mut out = Vec::with_capacity(tris.len());
-        let (mut rest_p, mut rest_c) = (&mut positions[..], &mut colors[..]);
-        for (c, &base) in vertex_base.iter().enumerate() {
-            let end = vertex_base.get(c + 1).copied().unwrap_or(n_vertices);
-            let (p, tail_p) = rest_p.split_at_mut((end - base) as usize);
-            let (q, tail_c) = rest_c.split_at_mut((end - base) as usize);
-            out.push((p, q));
-            (rest_p, rest_c) = (tail_p, tail_c);
-        }
-        out.into_par_iter()
+        split_by_lengths(&mut positions, new_vertices.iter().copied())
+            .into_par_iter()
+            .zip(split_by_lengths(&mut colors, new_vertices.iter().copied()))
             .zip(tris.par_iter().zip(&tri_base).zip(&vertex_base))
             .for_each(|((pos, col), ((ts, &base), &vbase))| {
                 let mut next = 0u32;
@@ -715,6 +706,18 @@ impl SortedGrid {
     }
 }
 
+/// `buf` cut into consecutive pieces of the given lengths (one per parallel
+/// task, each writing its own).
+fn split_by_lengths<T>(mut buf: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut pieces = Vec::new();
+    for len in lengths {
+        let (head, tail) = buf.split_at_mut(len);
+        pieces.push(head);
+        buf = tail;
+    }
+    pieces
+}
+
 /// Direction of increasing SDF across the grid edges of one triangle, from
 /// each edge's offset code and its ends' SDF values.
 fn gradient(edges: &[(usize, (f32, f32)); 3]) -> [f32; 3] {
@@ -761,15 +764,6 @@ mod tests {
                 [1, 0, 1],
                 [1, 1, 1],
                 [0, 1, 1],
-            ];
-            // Six tetrahedra sharing the diagonal 0–6.
-            const TETS: [[usize; 4]; 6] = [
-                [0, 6, 1, 2],
-                [0, 6, 2, 3],
-                [0, 6, 3, 7],
-                [0, 6, 7, 4],
-                [0, 6, 4, 5],
-                [0, 6, 5, 1],
             ];
             let v = self.p.voxel;
             let trusted = |g: &[i32; 3]| self.cell(g).filter(|c| c.weight >= self.p.min_weight);

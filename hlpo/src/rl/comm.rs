@@ -20,27 +20,25 @@ pub trait Processes {
         if self.size() == 1 {
             return v;
         }
-        let len = v.len();
-        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let all = self.all_gather(&bytes);
-        let floats = |b: &[u8]| -> Vec<f32> {
-            assert_eq!(b.len(), len * 4, "workers' gradients differ in length");
-            b.chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect()
-        };
-        mean_in_rank_order(all.iter().map(|b| floats(b)).collect())
+        let all = self.all_gather(&super::flat::to_le_bytes(&v));
+        let vectors: Vec<Vec<f32>> = all
+            .iter()
+            .map(|b| {
+                assert_eq!(b.len(), v.len() * 4, "workers' gradients differ in length");
+                super::flat::from_le_bytes(b)
+            })
+            .collect();
+        mean_in_rank_order(&vectors)
     }
 }
 
 /// Sum in rank order, then multiply by 1 / workers: the one definition
 /// both the threads and MPI use.
-pub fn mean_in_rank_order(vectors: Vec<Vec<f32>>) -> Vec<f32> {
+pub fn mean_in_rank_order(vectors: &[Vec<f32>]) -> Vec<f32> {
     let k = 1.0 / vectors.len() as f32;
-    let mut it = vectors.into_iter();
-    let mut sum = it.next().unwrap_or_default();
-    for s in it {
-        for (a, b) in sum.iter_mut().zip(&s) {
+    let mut sum = vectors.first().cloned().unwrap_or_default();
+    for s in vectors.iter().skip(1) {
+        for (a, b) in sum.iter_mut().zip(s) {
             *a += b;
         }
     }
@@ -183,13 +181,15 @@ pub mod mpi_world {
 
 /// Rank 0's outcome of a step only it performs (file checks, writes), on
 /// every process, so that all stop together instead of the others waiting
-/// in the next collective.
+/// in the next collective: rank 0 keeps its own error, the others get its
+/// message through `remote`.
 pub fn agree<E: std::fmt::Display>(
     processes: &dyn Processes,
     outcome: Result<(), E>,
-) -> Result<(), String> {
+    remote: impl FnOnce(String) -> E,
+) -> Result<(), E> {
     if processes.size() == 1 {
-        return outcome.map_err(|e| e.to_string());
+        return outcome;
     }
     let mine = match &outcome {
         Ok(()) => Vec::new(),
@@ -201,8 +201,11 @@ pub fn agree<E: std::fmt::Display>(
     };
     let root = processes.broadcast(mine);
     match (outcome, root.first()) {
-        (Err(e), _) if processes.rank() == 0 => Err(e.to_string()),
-        (_, Some(b'!')) => Err(format!("rank 0: {}", String::from_utf8_lossy(&root[1..]))),
+        (outcome, _) if processes.rank() == 0 => outcome,
+        (_, Some(b'!')) => Err(remote(format!(
+            "rank 0: {}",
+            String::from_utf8_lossy(&root[1..])
+        ))),
         _ => Ok(()),
     }
 }
@@ -236,7 +239,7 @@ mod tests {
     fn the_mean_sums_in_rank_order_then_scales() {
         // 1e8 + 1 − 1e8 in f32 is 0 in this order, 1 in another: rank order
         // is part of the definition.
-        let v = mean_in_rank_order(vec![vec![1e8, 3.0], vec![1.0, 5.0], vec![-1e8, 1.0]]);
+        let v = mean_in_rank_order(&[vec![1e8, 3.0], vec![1.0, 5.0], vec![-1e8, 1.0]]);
         let k = 1.0f32 / 3.0;
         assert_eq!(v, vec![((1e8f32 + 1.0) - 1e8) * k, 9.0 * k]);
         assert_eq!(v[0], 0.0);
@@ -255,10 +258,8 @@ mod tests {
 
     #[test]
     fn one_process_agrees_with_itself() {
-        assert!(agree::<String>(&SingleProcess, Ok(())).is_ok());
-        assert_eq!(
-            agree(&SingleProcess, Err("x: broken")).unwrap_err(),
-            "x: broken"
-        );
+        assert!(agree::<String>(&SingleProcess, Ok(()), |m| m).is_ok());
+        let e = agree(&SingleProcess, Err("x: broken".to_string()), |m| m);
+        assert_eq!(e.unwrap_err(), "x: broken");
     }
 }

@@ -5,6 +5,18 @@
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::{Gradients, Tensor, TensorData};
 
+/// A flat vector as little-endian bytes (checkpoints, MPI messages).
+pub fn to_le_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// `to_le_bytes` read back (a trailing partial value is ignored).
+pub fn from_le_bytes(b: &[u8]) -> Vec<f32> {
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
 /// A tensor's f32 values (parameters, gradients, network outputs).
 pub fn floats(data: TensorData) -> Vec<f32> {
     data.as_slice::<f32>()

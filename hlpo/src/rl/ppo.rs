@@ -192,9 +192,8 @@ impl AdamW {
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(8 + 8 * self.m.len());
         out.extend_from_slice(&self.step.to_le_bytes());
-        for x in self.m.iter().chain(&self.v) {
-            out.extend_from_slice(&x.to_le_bytes());
-        }
+        out.extend(super::flat::to_le_bytes(&self.m));
+        out.extend(super::flat::to_le_bytes(&self.v));
         out
     }
 
@@ -208,10 +207,7 @@ impl AdamW {
             ));
         }
         self.step = u64::from_le_bytes(bytes[..8].try_into().unwrap());
-        let floats: Vec<f32> = bytes[8..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-            .collect();
+        let floats = super::flat::from_le_bytes(&bytes[8..]);
         self.m.copy_from_slice(&floats[..n]);
         self.v.copy_from_slice(&floats[n..]);
         Ok(())

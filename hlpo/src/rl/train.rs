@@ -99,7 +99,7 @@ impl Reduce for AllReduce {
         }
         self.slots.lock().unwrap()[rank] = v;
         self.barrier.wait();
-        let out = comm::mean_in_rank_order(self.slots.lock().unwrap().clone());
+        let out = comm::mean_in_rank_order(&self.slots.lock().unwrap());
         // Nobody overwrites a slot before everyone has read them all.
         self.barrier.wait();
         out
@@ -655,8 +655,7 @@ impl Trainer {
         if distributed {
             // Every process initialised from the same seed; rank 0's copy
             // makes sure (cheap, once).
-            let bytes: Vec<u8> = params.iter().flat_map(|x| x.to_le_bytes()).collect();
-            params = floats_from_bytes(&processes.broadcast(bytes));
+            params = flat::from_le_bytes(&processes.broadcast(flat::to_le_bytes(&params)));
             model = flat::load(model, &params);
         }
         let ranks = if distributed {
@@ -851,9 +850,9 @@ impl Trainer {
         write_atomic(&run.join("model.bpk"), &model)
     }
 
-    /// Reads and checks the checkpoint `save` wrote (rank 0's part of a
-    /// restore).
-    fn read_checkpoint(&self, run: &Path) -> Result<SavedCheckpoint, TrainError> {
+    /// Reads the checkpoint `save` wrote and parses its state (rank 0's
+    /// part of a restore).
+    fn read_checkpoint(&self, run: &Path) -> Result<(SavedCheckpoint, Checkpoint), TrainError> {
         let mut dir = run.join("checkpoint");
         if !dir.join("state.json").is_file() && run.join("checkpoint.old/state.json").is_file() {
             // Killed between the two renames: the previous one is whole.
@@ -861,7 +860,8 @@ impl Trainer {
         }
         let state_path = dir.join("state.json");
         let state = std::fs::read(&state_path).map_err(|e| file_err(&state_path, e))?;
-        self.parse_checkpoint(&state)
+        let ck = self
+            .parse_checkpoint(&state)
             .map_err(|e| file_err(&state_path, e))?;
         let model_path = dir.join("model.bpk");
         let model = self.workers[0]
@@ -871,17 +871,13 @@ impl Trainer {
             .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
         let opt_path = dir.join("optimizer.bin");
         let optimizer = std::fs::read(&opt_path).map_err(|e| file_err(&opt_path, e))?;
-        self.workers[0]
-            .opt
-            .clone()
-            .load_bytes(&optimizer)
-            .map_err(|e| file_err(&opt_path, e))?;
-        Ok(SavedCheckpoint {
+        let saved = SavedCheckpoint {
             state_path,
             state,
             params: flat::params(&model),
             optimizer,
-        })
+        };
+        Ok((saved, ck))
     }
 
     fn parse_checkpoint(&self, state: &[u8]) -> Result<Checkpoint, String> {
@@ -894,25 +890,27 @@ impl Trainer {
     }
 
     /// Restores the state `save` wrote (the configuration must match).
-    /// Every process calls it; rank 0 reads the files and sends them.
+    /// Every process calls it; rank 0 reads the files and sends them, the
+    /// others parse what they are sent.
     pub fn restore(&mut self, run: &Path) -> Result<(), TrainError> {
-        let saved = if self.processes.size() == 1 {
+        let (saved, ck) = if self.processes.size() == 1 {
             self.read_checkpoint(run)?
-        } else {
-            let mine = if self.is_root() {
-                match self.read_checkpoint(run) {
-                    Ok(c) => c.to_bytes(),
-                    Err(e) => comm::pack(&[b"error", e.to_string().as_bytes()]),
-                }
-            } else {
-                Vec::new()
+        } else if self.is_root() {
+            let read = self.read_checkpoint(run);
+            let message = match &read {
+                Ok((saved, _)) => saved.to_bytes(),
+                Err(e) => comm::pack(&[b"error", e.to_string().as_bytes()]),
             };
-            SavedCheckpoint::from_bytes(&self.processes.broadcast(mine))
-                .map_err(|e| TrainError::Setup(format!("rank 0: {e}")))?
+            self.processes.broadcast(message);
+            read?
+        } else {
+            let saved = SavedCheckpoint::from_bytes(&self.processes.broadcast(Vec::new()))
+                .map_err(|e| TrainError::Setup(format!("rank 0: {e}")))?;
+            let ck = self
+                .parse_checkpoint(&saved.state)
+                .map_err(|e| file_err(&saved.state_path, e))?;
+            (saved, ck)
         };
-        let ck = self
-            .parse_checkpoint(&saved.state)
-            .map_err(|e| file_err(&saved.state_path, e))?;
         let opt_path = saved.state_path.with_file_name("optimizer.bin");
         let camera_height = self.data.scenes[0].agent.camera_height;
         let p = &self.config.preset;
@@ -961,7 +959,7 @@ struct SavedCheckpoint {
 
 impl SavedCheckpoint {
     fn to_bytes(&self) -> Vec<u8> {
-        let params: Vec<u8> = self.params.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let params = flat::to_le_bytes(&self.params);
         let path = self.state_path.to_string_lossy();
         comm::pack(&[
             b"ok",
@@ -977,19 +975,13 @@ impl SavedCheckpoint {
             Some([b"ok", path, state, params, optimizer]) => Ok(SavedCheckpoint {
                 state_path: PathBuf::from(String::from_utf8_lossy(path).into_owned()),
                 state: state.to_vec(),
-                params: floats_from_bytes(params),
+                params: flat::from_le_bytes(params),
                 optimizer: optimizer.to_vec(),
             }),
             Some([b"error", why]) => Err(String::from_utf8_lossy(why).into_owned()),
             _ => Err("a garbled checkpoint message".into()),
         }
     }
-}
-
-fn floats_from_bytes(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
 }
 
 /// PointNav's random goals per scene level (besides landmark centres).
@@ -1082,21 +1074,7 @@ fn write_outputs(t: &Trainer, out: &Path, throughput: &mut String) -> Result<(),
         write_atomic(&out.join("curves.png"), &png)?;
         append_throughput(out, throughput)
     });
-    agreed(&*t.processes, written)
-}
-
-/// Rank 0's outcome on every process (`comm::agree`), as a `TrainError`.
-fn agreed(processes: &dyn Processes, outcome: Result<(), TrainError>) -> Result<(), TrainError> {
-    if processes.size() == 1 {
-        return outcome;
-    }
-    match outcome {
-        Err(e) if processes.rank() == 0 => {
-            let _ = comm::agree(processes, Err(e.to_string()));
-            Err(e)
-        }
-        outcome => comm::agree(processes, outcome).map_err(TrainError::Setup),
-    }
+    comm::agree(&*t.processes, written, TrainError::Setup)
 }
 
 /// Appends the timings gathered since the last checkpoint (they are not
@@ -1152,7 +1130,7 @@ pub fn run(
     } else {
         Ok(())
     };
-    agreed(&*processes, checked)?;
+    comm::agree(&*processes, checked, TrainError::Setup)?;
     let out = &opts.out;
     // Built before the folder is made: a setup error leaves nothing.
     let mut t = Trainer::with_processes(opts.config.clone(), data, opts.device, processes)?;
@@ -1161,7 +1139,7 @@ pub fn run(
     } else {
         Ok(())
     };
-    agreed(&*t.processes, made)?;
+    comm::agree(&*t.processes, made, TrainError::Setup)?;
     if opts.resume {
         t.restore(out)?;
         if root {
@@ -1183,7 +1161,7 @@ pub fn run(
     } else {
         Ok(())
     };
-    agreed(&*t.processes, config_written)?;
+    comm::agree(&*t.processes, config_written, TrainError::Setup)?;
     let every = opts.config.checkpoint_every.max(1);
     let mut throughput = String::new();
     while t.env_steps < opts.config.steps {
