@@ -2,7 +2,7 @@
 //! paper's supplementary Fig. 1) and of their goal categories (Fig. 2).
 
 use image::{Rgb, RgbImage};
-use landmarks::font;
+use scene::font;
 
 /// Vertical bars with labels under them and counts above.
 pub fn bars(title: &str, labels: &[String], counts: &[usize]) -> RgbImage {

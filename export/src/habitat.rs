@@ -3,12 +3,16 @@
 //! `{split}/{split}.json.gz` (`episodes: []` and the category maps) and a
 //! content file per scene `{split}/content/{scene}.json.gz` (`episodes`,
 //! `goals_by_category` keyed `"<glb file name>_<category>"`, the maps, and
-//! our `landmarks` beside them: the loader reads known keys only, while an
-//! episode or goal with an unknown key would fail it). Floats to 5
-//! decimals; gzip without a timestamp, so files are byte-identical.
+//! our `landmarks`, `body` (the robot body the episodes were made for) and
+//! `navigation` (its grid's settings) beside them: the loader reads known
+//! keys only, while an episode or goal with an unknown key would fail it).
+//! Floats to 5 decimals; gzip without a timestamp, so files are
+//! byte-identical.
 
 use crate::{category_maps, round5, round5_all, Episode, Goal};
+use landmarks::agent::Agent;
 use landmarks::file::Landmarks;
+use landmarks::nav::NavParams;
 use serde_json::{json, Value};
 use std::io::{Read, Write};
 use std::path::Path;
@@ -21,6 +25,8 @@ pub fn content(
     goals: &[Goal],
     episodes: &[Episode],
     marks: Option<&Landmarks>,
+    body: &Agent,
+    navigation: &NavParams,
 ) -> Value {
     let (task, mp3d) = category_maps();
     let mut by_cat: serde_json::Map<String, Value> = serde_json::Map::new();
@@ -87,6 +93,8 @@ pub fn content(
         "category_to_task_category_id": task,
         "category_to_mp3d_category_id": mp3d,
         "landmarks": {"frame": "scene, Y-up, metres", "rooms": rooms},
+        "body": body,
+        "navigation": navigation,
     })
 }
 

@@ -1,8 +1,9 @@
 //! Habitat ObjectNav-v1 episode datasets from scene folders (bin
 //! `mkepisodes`, issue 6).
 //!
-//! Per scene: the navigability grid (`landmarks::nav`, Habitat's ObjectNav
-//! agent), goals for every object of the 21 categories with view points —
+//! Per scene: the navigability grid (`landmarks::nav`) for the robot body
+//! and grid settings the scene's landmarks.json records (Habitat's
+//! ObjectNav agent and the default grid when it records none), goals for every object of the 21 categories with view points —
 //! main-island cells (10 cm apart) within 1 m of the object's box in plan
 //! from whose camera (floor + camera height) a face centre of the box is in
 //! sight (parry ray casting); `iou` is the share of the three faces a
@@ -20,11 +21,12 @@ pub mod habitat;
 
 use landmarks::agent::Agent;
 use landmarks::file::Landmarks;
-use landmarks::nav::{self, NavGrid};
+use landmarks::nav::{self, NavGrid, NavParams};
 use parry3d::math::{Isometry, Point, Vector};
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::TriMesh;
 use rayon::prelude::*;
+use scene::rng::SplitMix64;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -34,6 +36,10 @@ pub enum ExportError {
     Scene { path: PathBuf, message: String },
     #[error("{0}")]
     Params(String),
+    /// landmarks.json unreadable, or stages disagreeing on the robot body
+    /// (the message names the file, and both bodies).
+    #[error("{0}")]
+    Body(String),
 }
 
 #[derive(Clone, Debug)]
@@ -52,41 +58,6 @@ impl Default for EpisodeParams {
             max_geodesic: 30.0,
             seed: 0,
         }
-    }
-}
-
-/// SplitMix64: small, seedable, the same everywhere.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64, name: &str) -> Rng {
-        let mut h = seed ^ 0x9e37_79b9_7f4a_7c15;
-        for b in name.bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x1000_0000_01b3);
-        }
-        Rng(h)
-    }
-    /// A generator from a state its caller derived (its own keying).
-    pub fn from_state(state: u64) -> Rng {
-        Rng(state)
-    }
-    /// The state to save (a checkpoint) and restore with `from_state`.
-    pub fn state(&self) -> u64 {
-        self.0
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.f64() * n as f64) as usize % n.max(1)
     }
 }
 
@@ -132,54 +103,33 @@ pub struct Skipped {
     pub without_box: usize,
 }
 
-/// Objects of the 21 categories with boxes from an objects.json value.
-pub fn goal_objects(v: &Value) -> Result<(Vec<GoalObject>, Skipped), String> {
+/// Objects of the 21 categories that have boxes (`objects.json` as
+/// `scene::objects` reads it).
+pub fn goal_objects(objects: &[scene::objects::SceneObject]) -> (Vec<GoalObject>, Skipped) {
     let mut skipped = Skipped::default();
-    let cats: Vec<&str> = scene::vocab::OBJECTNAV_CATEGORIES
-        .iter()
-        .map(|(c, _)| *c)
-        .collect();
-    let list = v["objects"].as_array().ok_or("no `objects` list")?;
     let mut out = Vec::new();
-    for o in list {
-        let Some(cat) = o["category"].as_str() else {
-            continue;
-        };
-        if !cats.contains(&cat) {
+    for o in objects {
+        if !scene::vocab::OBJECTNAV_CATEGORIES
+            .iter()
+            .any(|(c, _)| *c == o.category)
+        {
+            skipped.other_categories += 1;
             continue;
         }
-        let id = o["id"]
-            .as_u64()
-            .ok_or("an object without an integer `id`")? as u32;
-        let num3 = |x: &Value| -> Option<[f64; 3]> {
-            let a = [x[0].as_f64()?, x[1].as_f64()?, x[2].as_f64()?];
-            a.iter().all(|v| v.is_finite()).then_some(a)
-        };
-        let center = num3(&o["obb"]["center"]).ok_or(format!("object {id}: no `obb.center`"))?;
-        let Some(half) = num3(&o["obb"]["half_extents"]) else {
+        let Some(half) = o.half_extents else {
             // Without a box there is nothing to look at (AI2-THOR imports).
             skipped.without_box += 1;
             continue;
         };
-        let q = &o["obb"]["rotation_xyzw"];
-        let q = [q[0].as_f64(), q[1].as_f64(), q[2].as_f64(), q[3].as_f64()];
-        let q = match q {
-            [Some(x), Some(y), Some(z), Some(w)]
-                if (x * x + y * y + z * z + w * w - 1.0).abs() < 1e-3 =>
-            {
-                [x, y, z, w]
-            }
-            _ => [0.0, 0.0, 0.0, 1.0],
-        };
         out.push(GoalObject {
-            id,
-            category: cat.to_string(),
-            center,
+            id: o.id,
+            category: o.category.clone(),
+            center: o.center,
             half,
-            axes: quat_axes(q),
+            axes: quat_axes(o.rotation_xyzw),
         });
     }
-    Ok((out, skipped))
+    (out, skipped)
 }
 
 impl GoalObject {
@@ -392,7 +342,7 @@ pub fn episodes(
     goals: &[Goal],
     marks: Option<&Landmarks>,
     p: &EpisodeParams,
-    rng: &mut Rng,
+    rng: &mut SplitMix64,
 ) -> (Vec<Episode>, usize) {
     // One geodesic field per goal, from its view points.
     let fields: Vec<Vec<f64>> = goals
@@ -497,32 +447,38 @@ pub struct SceneInput {
     pub objects: Vec<GoalObject>,
     pub skipped: Skipped,
     pub landmarks: Option<Landmarks>,
+    /// The robot body the episodes are for, and its grid's settings.
+    pub body: Agent,
+    pub navigation: NavParams,
 }
 
-pub fn read_scene(folder: &Path) -> Result<SceneInput, ExportError> {
+/// Reads a scene folder for `mkepisodes`. The body is the one landmarks.json
+/// records; `given` (a command line's `--urdf`) must agree with it, and is
+/// the body only where nothing is recorded.
+pub fn read_scene(folder: &Path, given: Option<&Agent>) -> Result<SceneInput, ExportError> {
     let err = |path: &Path, message: String| ExportError::Scene {
         path: path.to_owned(),
         message,
     };
     let mesh_path =
         landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.message()))?;
-    let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| err(&mesh_path, e.to_string()))?;
-    let obj_path = folder.join("objects.json");
-    let text = std::fs::read(&obj_path).map_err(|e| {
-        err(
-            &obj_path,
-            format!("cannot read ({e}): episodes need objects"),
-        )
-    })?;
-    let v: Value =
-        serde_json::from_slice(&text).map_err(|e| err(&obj_path, format!("not JSON: {e}")))?;
-    let (objects, skipped) = goal_objects(&v).map_err(|m| err(&obj_path, m))?;
+    // The body first: a disagreement costs no mesh reading.
     let lm = folder.join(landmarks::file::FILE_NAME);
     let landmarks = if lm.exists() {
-        Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.to_string()))?)
+        Some(Landmarks::read(&lm).map_err(|e| ExportError::Body(e.to_string()))?)
     } else {
         None
     };
+    let (body, navigation) =
+        landmarks::auto::settled_body(landmarks.as_ref().map(|m| (m, lm.as_path())), given)
+            .map_err(|e| ExportError::Body(e.to_string()))?;
+    let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| err(&mesh_path, e.to_string()))?;
+    let obj_path = folder.join("objects.json");
+    if !obj_path.is_file() {
+        return Err(err(&obj_path, "no such file: episodes need objects".into()));
+    }
+    let all = scene::objects::read(&obj_path).map_err(|e| err(&e.path, e.message))?;
+    let (objects, skipped) = goal_objects(&all);
     let name = folder
         .canonicalize()
         .ok()
@@ -538,6 +494,8 @@ pub fn read_scene(folder: &Path) -> Result<SceneInput, ExportError> {
         objects,
         skipped,
         landmarks,
+        body,
+        navigation,
     })
 }
 
@@ -546,20 +504,20 @@ pub fn scene_content(
     input: &SceneInput,
     p: &EpisodeParams,
 ) -> Result<(Value, SceneReport), ExportError> {
-    let agent = Agent::default();
-    let nav =
-        nav::build(&input.mesh, &agent, &Default::default()).map_err(|e| ExportError::Scene {
+    let nav = nav::build(&input.mesh, &input.body, &input.navigation).map_err(|e| {
+        ExportError::Scene {
             path: PathBuf::from(&input.name),
             message: e.to_string(),
-        })?;
+        }
+    })?;
     let goals = goals(
         &nav,
         &input.mesh,
-        &agent,
+        &input.body,
         &input.objects,
         input.landmarks.as_ref(),
     );
-    let mut rng = Rng::new(p.seed, &input.name);
+    let mut rng = SplitMix64::keyed(p.seed, &input.name);
     let (eps, unfilled) = episodes(&nav, &goals, input.landmarks.as_ref(), p, &mut rng);
     let report = SceneReport {
         scene: input.name.clone(),
@@ -577,6 +535,8 @@ pub fn scene_content(
         &goals,
         &eps,
         input.landmarks.as_ref(),
+        &input.body,
+        &input.navigation,
     );
     Ok((content, report))
 }

@@ -6,5 +6,5 @@ fn bad_inputs_corpus() {
     let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
     let ran =
         scene::bad_inputs::run_corpus(&corpus, "mkepisodes", env!("CARGO_BIN_EXE_mkepisodes"));
-    assert_eq!(ran, 4, "cases of tests/bad_inputs/mkepisodes");
+    assert_eq!(ran, 5, "cases of tests/bad_inputs/mkepisodes");
 }

@@ -25,7 +25,7 @@ fn main() {
     let n_params = params.len();
     let mut opt = ppo::AdamW::new(n_params, p.ppo.adam_eps, p.ppo.weight_decay);
     let (t, n) = (p.ppo.rollout, p.envs / p.ppo.minibatches);
-    let mut rng = export::Rng::new(7, "bench");
+    let mut rng = scene::rng::SplitMix64::keyed(7, "bench");
     let mut rand = |k: usize| (0..k).map(|_| rng.f64() as f32).collect::<Vec<f32>>();
     let rows = t * n;
     let cfg = &p.net;

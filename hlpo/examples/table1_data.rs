@@ -60,7 +60,7 @@ fn main() -> anyhow::Result<()> {
             serde_json::json!({"tool": "table1_data"}),
         );
         marks.write(&folder.join(landmarks::file::FILE_NAME))?;
-        let input = export::read_scene(&folder)?;
+        let input = export::read_scene(&folder, None)?;
         let params = export::EpisodeParams {
             episodes_per_scene: per_scene,
             min_geodesic: 5.0,

@@ -257,7 +257,7 @@ impl Ord for OrdF64 {
 /// Uniformly random actions among stop, forward, left and right, seeded
 /// per episode.
 pub struct Random {
-    rng: export::Rng,
+    rng: scene::rng::SplitMix64,
 }
 
 impl Random {
@@ -267,7 +267,7 @@ impl Random {
             h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
         }
         Random {
-            rng: export::Rng::from_state(h),
+            rng: scene::rng::SplitMix64::from_state(h),
         }
     }
 }
@@ -286,58 +286,151 @@ impl Agent for Random {
     }
 }
 
-/// The agents `hlpo eval --agent` knows.
-pub const AGENTS: &[&str] = &[
-    "oracle",
-    "random",
-    "hlpo-plan",
-    "hlpo-map",
-    "planning",
-    "hlpo",
-    "2rl",
-    "e2e-rl",
+/// One agent `hlpo eval --agent` knows: the one table every list of agents
+/// (the CLI's check and help, the pipeline's runs, in this order) is read
+/// from.
+pub struct AgentEntry {
+    pub name: &'static str,
+    pub about: &'static str,
+    /// The trained policies (`--policy SKILL=RUN`) it needs; none: classical.
+    pub policies: &'static [&'static str],
+    build: fn(seed: u64, episode: &str, ctx: &AgentContext) -> Box<dyn Agent>,
+}
+
+fn hlpo_classical(variant: crate::hlpo_agent::Variant, ctx: &AgentContext) -> Box<dyn Agent> {
+    use crate::hlpo_agent::{Hlpo, HlpoParams};
+    Box::new(Hlpo::new(
+        variant,
+        ctx.room_stats.clone(),
+        HlpoParams::default(),
+    ))
+}
+
+fn hlpo_trained(
+    name: &str,
+    variant: crate::hlpo_agent::Variant,
+    seed: u64,
+    episode: &str,
+    ctx: &AgentContext,
+) -> Box<dyn Agent> {
+    use crate::hlpo_agent::{Hlpo, HlpoParams};
+    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
+    h.use_policies(name, ctx.policies.clone(), seed, episode);
+    Box::new(h)
+}
+
+pub const REGISTRY: &[AgentEntry] = &[
+    AgentEntry {
+        name: "oracle",
+        about: "privileged: follows the simulator's geodesic field",
+        policies: &[],
+        build: |_, _, _| Box::new(Oracle::default()),
+    },
+    AgentEntry {
+        name: "random",
+        about: "uniform random actions",
+        policies: &[],
+        build: |seed, episode, _| Box::new(Random::new(seed, episode)),
+    },
+    AgentEntry {
+        name: "hlpo-map",
+        about: "HLPO, PointNav on the given map",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(crate::hlpo_agent::Variant::Map, ctx),
+    },
+    AgentEntry {
+        name: "hlpo-plan",
+        about: "HLPO, classical skills on its own map",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(crate::hlpo_agent::Variant::Plan, ctx),
+    },
+    AgentEntry {
+        name: "planning",
+        about: "the Planning baseline (no landmarks)",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(crate::hlpo_agent::Variant::Planning, ctx),
+    },
+    AgentEntry {
+        name: "hlpo",
+        about: "HLPO with the trained skills",
+        policies: &["pointnav", "explore", "reacher"],
+        build: |seed, episode, ctx| {
+            hlpo_trained("hlpo", crate::hlpo_agent::Variant::Plan, seed, episode, ctx)
+        },
+    },
+    AgentEntry {
+        name: "2rl",
+        about: "the 2RL baseline: trained Explore and GoalReacher",
+        policies: &["explore", "reacher"],
+        build: |seed, episode, ctx| {
+            hlpo_trained(
+                "2rl",
+                crate::hlpo_agent::Variant::Planning,
+                seed,
+                episode,
+                ctx,
+            )
+        },
+    },
+    AgentEntry {
+        name: "e2e-rl",
+        about: "the end-to-end RL baseline",
+        policies: &["e2e"],
+        build: |seed, episode, ctx| {
+            Box::new(crate::rl::policy::E2eRl::new(
+                ctx.policies["e2e"].clone(),
+                seed,
+                episode,
+            ))
+        },
+    },
 ];
+
+/// The registry's entry for `name`.
+pub fn entry(name: &str) -> Option<&'static AgentEntry> {
+    REGISTRY.iter().find(|e| e.name == name)
+}
+
+/// Every agent's name, comma-separated (for messages).
+pub fn names() -> String {
+    REGISTRY
+        .iter()
+        .map(|e| e.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `--agent`'s help: every agent with what it is.
+pub fn help() -> String {
+    let list: Vec<String> = REGISTRY
+        .iter()
+        .map(|e| {
+            if e.policies.is_empty() {
+                format!("{} ({})", e.name, e.about)
+            } else {
+                format!(
+                    "{} ({}; --policy {})",
+                    e.name,
+                    e.about,
+                    e.policies.join(", ")
+                )
+            }
+        })
+        .collect();
+    format!("Agent name(s), comma-separated: {}", list.join("; "))
+}
 
 /// The trained policies (`--policy SKILL=RUN`) an agent needs.
 pub fn policies_needed(name: &str) -> &'static [&'static str] {
-    match name {
-        "hlpo" => &["pointnav", "explore", "reacher"],
-        "2rl" => &["explore", "reacher"],
-        "e2e-rl" => &["e2e"],
-        _ => &[],
-    }
+    entry(name).map_or(&[], |e| e.policies)
 }
 
+/// A fresh agent for one episode; `None` for an unknown agent or one whose
+/// policies `ctx` lacks.
 pub fn make(name: &str, seed: u64, episode: &str, ctx: &AgentContext) -> Option<Box<dyn Agent>> {
-    use crate::hlpo_agent::{Hlpo, HlpoParams, Variant};
-    let hlpo = |v| Box::new(Hlpo::new(v, ctx.room_stats.clone(), HlpoParams::default()));
-    match name {
-        "oracle" => Some(Box::new(Oracle::default())),
-        "random" => Some(Box::new(Random::new(seed, episode))),
-        "hlpo-plan" => Some(hlpo(Variant::Plan)),
-        "hlpo-map" => Some(hlpo(Variant::Map)),
-        "planning" => Some(hlpo(Variant::Planning)),
-        "hlpo" | "2rl" | "e2e-rl" => {
-            let need = policies_needed(name);
-            if !need.iter().all(|k| ctx.policies.contains_key(*k)) {
-                return None;
-            }
-            if name == "e2e-rl" {
-                return Some(Box::new(crate::rl::policy::E2eRl::new(
-                    ctx.policies["e2e"].clone(),
-                    seed,
-                    episode,
-                )));
-            }
-            let variant = if name == "hlpo" {
-                Variant::Plan
-            } else {
-                Variant::Planning
-            };
-            let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
-            h.use_policies(name, ctx.policies.clone(), seed, episode);
-            Some(Box::new(h))
-        }
-        _ => None,
+    let e = entry(name)?;
+    if !e.policies.iter().all(|k| ctx.policies.contains_key(*k)) {
+        return None;
     }
+    Some((e.build)(seed, episode, ctx))
 }

@@ -2,7 +2,8 @@
 //! them: `{split}/{split}.json.gz` (episodes inline, or none and one
 //! content file per scene in `{split}/content/*.json.gz`), goals by
 //! `"<basename(scene_id)>_<category>"`, view points' agent positions.
-//! Our `landmarks` top-level key is read when present.
+//! Our `landmarks`, `body` and `navigation` top-level keys are read when
+//! present; every file that records a body must record the same one.
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -60,6 +61,17 @@ pub struct Dataset {
     pub landmarks: BTreeMap<String, Vec<Landmark>>,
     /// `category_to_task_category_id`.
     pub categories: BTreeMap<String, u64>,
+    /// The robot body and grid settings the episodes were made for (our
+    /// `body` and `navigation` keys), with the first file that said so;
+    /// `None` for datasets that record none (habitat's own).
+    pub body: Option<RecordedBody>,
+}
+
+#[derive(Clone, Debug)]
+pub struct RecordedBody {
+    pub body: landmarks::agent::Agent,
+    pub navigation: landmarks::nav::NavParams,
+    pub file: PathBuf,
 }
 
 impl Episode {
@@ -190,6 +202,7 @@ impl Dataset {
             let ep = self.episodes.last_mut().expect("just pushed");
             ep.goals = self.goals.get(&ep.goals_key()).cloned();
         }
+        self.add_body(v, path)?;
         if let Some(rooms) = v["landmarks"]["rooms"].as_array() {
             let scene = eps
                 .first()
@@ -223,6 +236,49 @@ impl Dataset {
             }
         }
         Ok(())
+    }
+
+    /// A file's `body` and `navigation`: both or neither, checked, and the
+    /// same as every earlier file's.
+    fn add_body(&mut self, v: &Value, path: &Path) -> Result<(), DatasetError> {
+        let bad = |message: String| DatasetError {
+            path: path.to_owned(),
+            message,
+        };
+        let (body, navigation) = match (v.get("body"), v.get("navigation")) {
+            (None, None) => return Ok(()),
+            (Some(b), Some(n)) => (b, n),
+            _ => return Err(bad("records only one of `body` and `navigation`".into())),
+        };
+        let body: landmarks::agent::Agent = serde_json::from_value(body.clone())
+            .map_err(|e| bad(format!("`body` is not a robot body: {e}")))?;
+        body.check().map_err(|e| bad(format!("`body`: {e}")))?;
+        let navigation: landmarks::nav::NavParams = serde_json::from_value(navigation.clone())
+            .map_err(|e| bad(format!("`navigation` is not a grid's settings: {e}")))?;
+        navigation
+            .check()
+            .map_err(|e| bad(format!("`navigation`: {e}")))?;
+        match &self.body {
+            Some(first) if !first.body.same_body(&body) || first.navigation != navigation => {
+                Err(bad(format!(
+                    "episodes made for the body {} on a {} m grid, but {} holds episodes for {} on a {} m grid: one dataset is for one body",
+                    body.describe(),
+                    navigation.cell,
+                    first.file.display(),
+                    first.body.describe(),
+                    first.navigation.cell
+                )))
+            }
+            Some(_) => Ok(()),
+            None => {
+                self.body = Some(RecordedBody {
+                    body,
+                    navigation,
+                    file: path.to_owned(),
+                });
+                Ok(())
+            }
+        }
     }
 
     /// Scene ids in first-seen order.

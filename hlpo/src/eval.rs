@@ -32,6 +32,16 @@ pub enum EvalError {
     NothingToRun(String),
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// The run's body is not the one the episodes were made for.
+    #[error(transparent)]
+    Body(#[from] landmarks::agent::BodyMismatch),
+    #[error("{}: the episodes were made on a grid of {dataset} m cells, but scene `{scene_id}`'s landmarks.json now records {scene} m: make the episodes again", file.display())]
+    GridMismatch {
+        file: PathBuf,
+        scene_id: String,
+        dataset: f64,
+        scene: f64,
+    },
 }
 
 /// An episode ready to run.
@@ -51,12 +61,29 @@ pub struct Prepared {
 /// Loads the scenes of the first `limit` episodes of `ds` from
 /// `scenes_dir` (habitat's `scenes_dir` + `scene_id`), computes one
 /// geodesic field per goal category and level, and checks every start.
+/// `agent` must be the body the dataset records (and each scene's
+/// landmarks.json), and the scenes' grids the dataset's.
 pub fn prepare(
     ds: &Dataset,
     scenes_dir: &Path,
     agent: &landmarks::agent::Agent,
     limit: Option<usize>,
 ) -> Result<Prepared, EvalError> {
+    if let Some(r) = &ds.body {
+        if !r.body.same_body(agent) {
+            return Err(landmarks::agent::BodyMismatch {
+                recorded_in: r.file.clone(),
+                what: "the episodes were made for the body",
+                recorded: r.body.clone(),
+                given: agent.clone(),
+                remedy: format!(
+                    "pass that body (--urdf {}), or make episodes for this one",
+                    r.body.source
+                ),
+            }
+            .into());
+        }
+    }
     let episodes: Vec<&Episode> = ds
         .episodes
         .iter()
@@ -87,6 +114,18 @@ pub fn prepare(
         })
         .collect();
     let scenes: BTreeMap<String, Arc<SimScene>> = loaded?.into_iter().collect();
+    if let Some(r) = &ds.body {
+        for (id, s) in &scenes {
+            if s.nav_params != r.navigation {
+                return Err(EvalError::GridMismatch {
+                    file: r.file.clone(),
+                    scene_id: id.clone(),
+                    dataset: r.navigation.cell,
+                    scene: s.nav_params.cell,
+                });
+            }
+        }
+    }
     let mut skipped: BTreeMap<String, usize> = BTreeMap::new();
     let mut skip = |why: &str| *skipped.entry(why.to_string()).or_default() += 1;
     // (scene, goals key, level) → field, computed in parallel.
@@ -178,7 +217,7 @@ pub fn run(
 ) -> Result<Vec<EpisodeResult>, EvalError> {
     let seed = base.seed;
     let probe = agents::make(name, seed, "", ctx)
-        .ok_or_else(|| EvalError::UnknownAgent(name.to_string(), agents::AGENTS.join(", ")))?;
+        .ok_or_else(|| EvalError::UnknownAgent(name.to_string(), agents::names()))?;
     let mut config = base.clone();
     config.sensors = probe.sensors();
     // Cameras sit at the agent model's camera height (a URDF's, or 0.88).
@@ -272,7 +311,7 @@ fn run_episode(
         if recording {
             let img = crate::picture::render(&env, &result);
             let path = dir.join(format!("{stem}.png"));
-            scene::output::write_atomic(&path, &landmarks::render::png_bytes(&img)).map_err(
+            scene::output::write_atomic(&path, &scene::draw::png_bytes(&img)).map_err(
                 |source| crate::record::RecordError::Io {
                     path: path.display().to_string(),
                     source,

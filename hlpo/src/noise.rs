@@ -37,15 +37,15 @@ impl Default for SemanticNoise {
     }
 }
 
-pub use export::Rng;
+use scene::rng::SplitMix64;
 
 /// The generator of one frame's noise, keyed by (seed, episode, step).
-pub fn frame_rng(seed: u64, key: &str, step: u64) -> Rng {
+pub fn frame_rng(seed: u64, key: &str, step: u64) -> SplitMix64 {
     let mut h = seed ^ 0xA076_1D64_78BD_642F ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     for b in key.bytes() {
         h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
     }
-    Rng::from_state(h)
+    SplitMix64::from_state(h)
 }
 
 impl SemanticNoise {
@@ -61,7 +61,7 @@ impl SemanticNoise {
         category: &str,
         episode: &str,
         seed: u64,
-        rng: &mut Rng,
+        rng: &mut SplitMix64,
     ) -> Vec<bool> {
         let h = semantic.len() / w.max(1);
         let mut in_view: Vec<u32> = semantic.iter().copied().filter(|&s| s != 0).collect();

@@ -5,34 +5,10 @@
 
 use crate::sim::{Env, EpisodeResult};
 use image::{Rgb, RgbImage};
-use landmarks::font;
+use scene::draw::{disc, line, put};
+use scene::font;
 
 const SCALE: i64 = 3;
-
-fn put(img: &mut RgbImage, x: i64, y: i64, c: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, Rgb(c));
-    }
-}
-
-fn disc(img: &mut RgbImage, x: i64, y: i64, r: i64, c: [u8; 3]) {
-    for dy in -r..=r {
-        for dx in -r..=r {
-            if dx * dx + dy * dy <= r * r {
-                put(img, x + dx, y + dy, c);
-            }
-        }
-    }
-}
-
-fn line(img: &mut RgbImage, a: (i64, i64), b: (i64, i64), c: [u8; 3]) {
-    let n = (b.0 - a.0).abs().max((b.1 - a.1).abs()).max(1);
-    for k in 0..=n {
-        let x = a.0 + (b.0 - a.0) * k / n;
-        let y = a.1 + (b.1 - a.1) * k / n;
-        disc(img, x, y, 1, c);
-    }
-}
 
 pub fn render(env: &Env, result: &EpisodeResult) -> RgbImage {
     let scene = &env.scene;

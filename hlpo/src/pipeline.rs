@@ -12,6 +12,7 @@
 //! `mklandmarks serve`) reruns that stage, which keeps the edit, and every
 //! stage after it whose inputs changed.
 
+use scene::hash::Fnv1a64;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -47,9 +48,6 @@ const HOUSES: &[(&str, &[u8])] = &[
     ),
 ];
 
-/// The classical agents every run evaluates.
-pub const CLASSICAL_AGENTS: &str = "oracle,random,hlpo-map,hlpo-plan,planning";
-
 #[derive(Clone, Debug)]
 pub struct Options {
     /// Scan or mesh exports; empty: the embedded sample (`virtualscan
@@ -60,6 +58,9 @@ pub struct Options {
     pub out: PathBuf,
     /// A statistic to use instead of the one from the embedded houses.
     pub room_stats: Option<PathBuf>,
+    /// The robot's URDF (default: Habitat's agent): the landmarks stage
+    /// records its body, the episodes follow it, the evaluation runs it.
+    pub urdf: Option<PathBuf>,
     pub episodes_per_scene: usize,
     /// Episodes each agent is evaluated on (the first N of the split).
     pub eval_episodes: usize,
@@ -95,36 +96,6 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> PipelineError {
     }
 }
 
-/// FNV-1a over 8-byte words (then the tail bytes): a content hash for
-/// currency and the determinism check, several GB/s, not cryptographic.
-#[derive(Clone, Copy)]
-pub struct Hasher(u64);
-
-impl Default for Hasher {
-    fn default() -> Self {
-        Hasher(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Hasher {
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    pub fn update(&mut self, bytes: &[u8]) {
-        let mut words = bytes.chunks_exact(8);
-        for w in &mut words {
-            let v = u64::from_le_bytes(w.try_into().expect("8 bytes"));
-            self.0 = (self.0 ^ v).wrapping_mul(Self::PRIME);
-        }
-        for &b in words.remainder() {
-            self.0 = (self.0 ^ b as u64).wrapping_mul(Self::PRIME);
-        }
-        // Length, so "ab" + "c" and "a" + "bc" differ.
-        self.0 = (self.0 ^ bytes.len() as u64).wrapping_mul(Self::PRIME);
-    }
-    pub fn hex(&self) -> String {
-        format!("{:016x}", self.0)
-    }
-}
-
 /// Files a stage writes that are not part of its reproducible output.
 fn is_volatile(path: &Path) -> bool {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
@@ -151,7 +122,7 @@ fn files_under(path: &Path) -> Result<Vec<PathBuf>, PipelineError> {
     Ok(out)
 }
 
-fn hash_file(path: &Path, h: &mut Hasher) -> Result<(), PipelineError> {
+fn hash_file(path: &Path, h: &mut Fnv1a64) -> Result<(), PipelineError> {
     let mut f =
         std::fs::File::open(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
     let mut buf = vec![0u8; 1 << 20];
@@ -162,7 +133,7 @@ fn hash_file(path: &Path, h: &mut Hasher) -> Result<(), PipelineError> {
         if n == 0 {
             return Ok(());
         }
-        h.update(&buf[..n]);
+        h.words(&buf[..n]);
     }
 }
 
@@ -172,7 +143,7 @@ pub fn hashes(root: &Path, paths: &[PathBuf]) -> Result<BTreeMap<String, String>
     let mut out = BTreeMap::new();
     for p in paths {
         for f in files_under(p)? {
-            let mut h = Hasher::default();
+            let mut h = Fnv1a64::default();
             hash_file(&f, &mut h)?;
             let rel = f.strip_prefix(root).unwrap_or(&f);
             out.insert(rel.to_string_lossy().replace('\\', "/"), h.hex());
@@ -261,7 +232,7 @@ impl Runner<'_> {
     }
 
     fn key(&self, stage: &Stage) -> Result<String, PipelineError> {
-        let mut h = Hasher::default();
+        let mut h = Fnv1a64::default();
         let tool = self.tool_path(stage.tool);
         let meta = std::fs::metadata(&tool).map_err(|e| file_err(&tool, e))?;
         let mtime = meta
@@ -270,15 +241,15 @@ impl Runner<'_> {
             .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
             .map(|d| d.as_nanos())
             .unwrap_or(0);
-        h.update(stage.tool.as_bytes());
-        h.update(&meta.len().to_le_bytes());
-        h.update(&mtime.to_le_bytes());
+        h.words(stage.tool.as_bytes());
+        h.words(&meta.len().to_le_bytes());
+        h.words(&mtime.to_le_bytes());
         for a in &stage.args {
-            h.update(a.as_encoded_bytes());
+            h.words(a.as_encoded_bytes());
         }
         for (path, hash) in hashes(&self.opts.out, &stage.inputs)? {
-            h.update(path.as_bytes());
-            h.update(hash.as_bytes());
+            h.words(path.as_bytes());
+            h.words(hash.as_bytes());
         }
         Ok(h.hex())
     }
@@ -372,6 +343,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         .iter()
         .chain(&opts.objects)
         .chain(&opts.room_stats)
+        .chain(&opts.urdf)
     {
         if !p.is_file() {
             return Err(file_err(p, "no such file"));
@@ -517,17 +489,29 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     // output, not an input: a hand edit makes the outputs stale and reruns
     // `auto`, which keeps it.
     let landmarks = scene.join("landmarks.json");
+    // The body, when given: chosen here once (auto records it), run by eval.
+    let body_args: Vec<OsString> = match &opts.urdf {
+        Some(u) => vec![os("--urdf"), u.clone().into()],
+        None => Vec::new(),
+    };
+    let mut args = vec![
+        os("auto"),
+        scene.clone().into(),
+        os("--stats"),
+        stats.clone().into(),
+        os("--json"),
+    ];
+    args.extend(body_args.iter().cloned());
     r.run(Stage {
         name: "landmarks".into(),
         tool: "mklandmarks",
-        args: vec![
-            os("auto"),
-            scene.clone().into(),
-            os("--stats"),
-            stats.clone().into(),
-            os("--json"),
-        ],
-        inputs: scene_files.iter().cloned().chain([stats.clone()]).collect(),
+        args,
+        inputs: scene_files
+            .iter()
+            .cloned()
+            .chain([stats.clone()])
+            .chain(opts.urdf.clone())
+            .collect(),
         outputs: vec![landmarks.clone(), scene.join("landmarks.png")],
     })?;
 
@@ -563,17 +547,12 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         // 6. Evaluation: the classical agents, the RL ones whose policies
         // are given.
         let given: Vec<&str> = opts.policies.iter().map(|(s, _)| s.as_str()).collect();
-        let mut agents = CLASSICAL_AGENTS.to_string();
-        for (agent, needs) in [
-            ("hlpo", &["pointnav", "explore", "reacher"][..]),
-            ("2rl", &["explore", "reacher"][..]),
-            ("e2e-rl", &["e2e"][..]),
-        ] {
-            if needs.iter().all(|n| given.contains(n)) {
-                agents.push(',');
-                agents.push_str(agent);
-            }
-        }
+        let agents = crate::agents::REGISTRY
+            .iter()
+            .filter(|a| a.policies.iter().all(|n| given.contains(n)))
+            .map(|a| a.name)
+            .collect::<Vec<_>>()
+            .join(",");
         let mut args = vec![
             os("eval"),
             os("--dataset"),
@@ -598,10 +577,12 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             eval.clone().into(),
             os("--json"),
         ];
+        args.extend(body_args);
         let mut inputs: Vec<PathBuf> = scene_files
             .iter()
             .cloned()
             .chain([landmarks.clone(), episodes.clone(), stats.clone()])
+            .chain(opts.urdf.clone())
             .collect();
         for (skill, run) in &opts.policies {
             let mut spec = OsString::from(format!("{skill}="));
@@ -856,6 +837,7 @@ mod tests {
             objects: None,
             out: out.path().to_owned(),
             room_stats: None,
+            urdf: None,
             episodes_per_scene: 1,
             eval_episodes: 1,
             record_episodes: 0,
@@ -924,11 +906,9 @@ mod tests {
         std::fs::write(d.join("sub/a.bin"), &bytes).unwrap();
         assert_ne!(hashes(d, &[d.join("sub")]).unwrap(), first);
         // Word hashing plus the length: split points matter.
-        let (mut x, mut y) = (Hasher::default(), Hasher::default());
-        x.update(b"ab");
-        x.update(b"c");
-        y.update(b"a");
-        y.update(b"bc");
+        let (mut x, mut y) = (Fnv1a64::default(), Fnv1a64::default());
+        x.words(b"ab").words(b"c");
+        y.words(b"a").words(b"bc");
         assert_ne!(x.hex(), y.hex());
     }
 

@@ -10,6 +10,8 @@
 //! runs at 2–4× Open3D's Embree per thread, parry3d's `TriMesh` at about
 //! a fifth of Embree (BENCHMARKS.md, `bench/raycast_vs_open3d.py`).
 
+use scene::vec3::{cross, dot};
+
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 struct Node {
@@ -439,20 +441,6 @@ fn intersect(tri: &Tri, o: [f32; 3], d: [f32; 3], t_max: f32) -> Option<(f32, f3
     }
     let t = dot(tri.e2, q) * inv;
     (t > 1e-6 && t < t_max).then_some((t, u, v))
-}
-
-#[inline(always)]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline(always)]
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 /// Builds the subtree for `order` (a slice of the whole order starting at

@@ -269,7 +269,7 @@ impl Recorder {
                 "/camera/rgb",
                 k,
                 &json!({"timestamp": ts, "frame_id": "camera", "format": "png",
-                    "data": base64(&landmarks::render::png_bytes(&img))}),
+                    "data": base64(&scene::draw::png_bytes(&img))}),
             )?;
         }
         if let Some(a) = action {

@@ -75,6 +75,8 @@ pub struct SimScene {
     /// By instance id.
     pub objects: BTreeMap<u32, Object>,
     pub nav: NavGrid,
+    /// The settings `nav` was built with (landmarks.json's, else default).
+    pub nav_params: NavParams,
     pub agent: Agent,
     pub landmarks: Option<Landmarks>,
 }
@@ -84,8 +86,10 @@ pub struct SimScene {
 const LABEL_MARGIN: f64 = 0.03;
 
 impl SimScene {
-    /// Loads the scene folder for `agent`. Without `objects.json` the
-    /// scene renders but has no instances (no goals can be seen).
+    /// Loads the scene folder for `agent`, which must be the body its
+    /// landmarks.json records (when it records one); the grid is built
+    /// with the recorded settings. Without `objects.json` the scene renders
+    /// but has no instances (no goals can be seen).
     pub fn load(folder: &Path, agent: &Agent) -> Result<SimScene, SceneError> {
         let mesh_path =
             landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.to_string()))?;
@@ -96,13 +100,12 @@ impl SimScene {
         }
         let obj_path = folder.join("objects.json");
         let boxes = if obj_path.exists() {
-            let text = std::fs::read_to_string(&obj_path)
-                .map_err(|e| err(&obj_path, format!("cannot read: {e}")))?;
-            mesh::semantics::read_objects(&text).map_err(|m| err(&obj_path, m))?
+            let objects = scene::objects::read(&obj_path).map_err(|e| err(&obj_path, e.message))?;
+            scene::objects::boxes(&objects).map_err(|m| err(&obj_path, m))?
         } else {
             Vec::new()
         };
-        let labels = mesh::semantics::label_triangles(&mesh, &boxes, LABEL_MARGIN);
+        let labels = scene::objects::label_triangles(&mesh, &boxes, LABEL_MARGIN);
         let instance = labels
             .iter()
             .map(|l| l.map_or(0, |k| boxes[k].id + 1))
@@ -123,14 +126,19 @@ impl SimScene {
                 )
             })
             .collect();
-        let nav = nav::build(&mesh, agent, &NavParams::default())
-            .map_err(|e| err(&mesh_path, e.to_string()))?;
         let lm = folder.join(landmarks::file::FILE_NAME);
         let landmarks = if lm.exists() {
             Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.to_string()))?)
         } else {
             None
         };
+        let (_, nav_params) = landmarks::auto::settled_body(
+            landmarks.as_ref().map(|m| (m, lm.as_path())),
+            Some(agent),
+        )
+        .map_err(|e| err(&lm, e.message()))?;
+        let nav =
+            nav::build(&mesh, agent, &nav_params).map_err(|e| err(&mesh_path, e.to_string()))?;
         let bvh = Bvh::build(&mesh.positions, &mesh.triangles);
         let name = folder
             .canonicalize()
@@ -145,6 +153,7 @@ impl SimScene {
             instance,
             objects,
             nav,
+            nav_params,
             agent: agent.clone(),
             landmarks,
         })

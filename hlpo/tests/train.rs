@@ -145,7 +145,7 @@ fn goal_reacher_starts_see_their_goal_within_three_metres() {
             params.clone(),
             sim.clone(),
             data.clone(),
-            export::Rng::new(k, "reacher"),
+            scene::rng::SplitMix64::keyed(k, "reacher"),
         )
         .unwrap();
         let obs = env.observe();

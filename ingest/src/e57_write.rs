@@ -190,15 +190,11 @@ pub fn write_e57<'a>(
 
 /// Stable guids, so the same input writes the same bytes.
 fn guid(path: &Path, i: usize) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in path
+    let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
-        .bytes()
-    {
-        h = (h ^ b as u64).wrapping_mul(0x100000001b3);
-    }
+        .unwrap_or_default();
+    let h = scene::hash::fnv1a64(name.as_bytes());
     format!(
         "{{{:08x}-{:04x}-4{:03x}-8000-{:012x}}}",
         (h >> 32) as u32,

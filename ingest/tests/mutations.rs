@@ -91,7 +91,5 @@ fn mutated_ply_and_meshes_never_panic() {
 }
 
 fn k_seed(s: &str) -> u64 {
-    s.bytes().fold(0xcbf29ce484222325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x100000001b3)
-    })
+    scene::hash::fnv1a64(s.as_bytes())
 }

@@ -350,6 +350,134 @@ fn link_transforms(robot: &urdf_rs::Robot) -> Result<(String, HashMap<String, Tr
     Ok((root, out))
 }
 
+/// The body a stage runs with, from its command line: a URDF (with the
+/// camera's link), or Habitat's ObjectNav agent when none is given. One
+/// copy for every tool that takes a body (`mklandmarks`, `mkepisodes`,
+/// `hlpo`).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct BodyArgs {
+    /// The robot's URDF (default: the body the scene's landmarks.json
+    /// records, else Habitat's ObjectNav agent).
+    #[arg(long)]
+    pub urdf: Option<PathBuf>,
+    /// Link whose origin is the camera (default: on top of the robot).
+    #[arg(long, requires = "urdf")]
+    pub camera_link: Option<String>,
+}
+
+impl BodyArgs {
+    /// The body the arguments name; `None` when no `--urdf` was given.
+    pub fn given(&self) -> Result<Option<Agent>, AgentError> {
+        self.urdf
+            .as_deref()
+            .map(|p| Agent::from_urdf(p, self.camera_link.as_deref()))
+            .transpose()
+    }
+}
+
+/// Two stages disagree on the robot body: the one recorded (in
+/// landmarks.json or an episode file) and the one this stage was given.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {}", recorded_in.display(), self.explain())]
+pub struct BodyMismatch {
+    pub recorded_in: PathBuf,
+    /// How the recorded body is introduced ("the landmarks were derived for").
+    pub what: &'static str,
+    pub recorded: Agent,
+    pub given: Agent,
+    /// What the user can do about it.
+    pub remedy: String,
+}
+
+impl BodyMismatch {
+    /// The message without the file (for callers that name it).
+    pub fn explain(&self) -> String {
+        format!(
+            "{} {}, but this run's body is {}; {}",
+            self.what,
+            self.recorded.describe(),
+            self.given.describe(),
+            self.remedy
+        )
+    }
+}
+
+/// A micrometre (or a millionth of a degree): far below what tells two
+/// robots apart, far above the error of a JSON round trip.
+const SAME_BODY_TOLERANCE: f64 = 1e-6;
+
+impl Agent {
+    /// Whether `other` is the same body for navigation and sensing (where
+    /// each came from, and measuring warnings, aside).
+    pub fn same_body(&self, other: &Agent) -> bool {
+        let a = self.measures();
+        let b = other.measures();
+        a.iter()
+            .zip(&b)
+            .all(|(x, y)| (x - y).abs() <= SAME_BODY_TOLERANCE)
+    }
+
+    fn measures(&self) -> [f64; 11] {
+        let o = self.camera_offset;
+        [
+            self.radius,
+            self.height,
+            self.camera_height,
+            o[0],
+            o[1],
+            o[2],
+            self.hfov_deg,
+            self.depth_min,
+            self.depth_max,
+            self.max_climb,
+            self.max_slope_deg,
+        ]
+    }
+
+    /// What every reader of a recorded body relies on.
+    pub fn check(&self) -> Result<(), String> {
+        if !self.measures().iter().all(|v| v.is_finite()) {
+            return Err("a figure of the body is not a finite number".into());
+        }
+        if self.radius <= 0.0 || self.height <= 0.0 {
+            return Err(format!(
+                "radius {} m and height {} m must be positive",
+                self.radius, self.height
+            ));
+        }
+        if !(self.hfov_deg > 0.0 && self.hfov_deg < 180.0) {
+            return Err(format!("hfov {}° is not between 0 and 180", self.hfov_deg));
+        }
+        if !(self.depth_min >= 0.0 && self.depth_max > self.depth_min) {
+            return Err(format!(
+                "depth range {}–{} m is empty",
+                self.depth_min, self.depth_max
+            ));
+        }
+        if self.max_climb < 0.0 || !(0.0..=90.0).contains(&self.max_slope_deg) {
+            return Err(format!(
+                "climb {} m must be ≥ 0 and slope {}° within 0–90",
+                self.max_climb, self.max_slope_deg
+            ));
+        }
+        Ok(())
+    }
+
+    /// `source` with the figures that tell bodies apart, for messages.
+    pub fn describe(&self) -> String {
+        format!(
+            "`{}` (radius {:.3} m, height {:.3} m, camera at {:.3} m, climb {:.2} m, slope {}°, hfov {}°)",
+            self.source,
+            self.radius,
+            self.height,
+            self.camera_height,
+            self.max_climb,
+            self.max_slope_deg,
+            self.hfov_deg
+        )
+    }
+}
+
 impl Agent {
     /// The agent a URDF describes; `camera_link` names the link whose origin
     /// is the camera (else the camera sits on top, like Habitat's).

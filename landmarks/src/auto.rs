@@ -2,7 +2,7 @@
 //! level, a navigable centre per room, types from the objects inside.
 
 use crate::agent::Agent;
-use crate::file::{LevelInfo, Room, Source};
+use crate::file::{Landmarks, LevelInfo, Room, Source};
 use crate::nav::{self, NavGrid, NavParams};
 use crate::room_stats::RoomStats;
 use crate::rooms::{self, RoomParams};
@@ -18,6 +18,9 @@ pub enum SceneError {
         path: PathBuf,
         source: nav::NavError,
     },
+    /// A body given on the command line is not the one recorded.
+    #[error(transparent)]
+    Body(crate::agent::BodyMismatch),
 }
 
 impl SceneError {
@@ -26,17 +29,13 @@ impl SceneError {
         match self {
             SceneError::File { message, .. } => message.clone(),
             SceneError::Nav { source, .. } => source.to_string(),
+            SceneError::Body(m) => m.explain(),
         }
     }
 }
 
-/// An object of `objects.json`: what typing and episodes need.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SceneObject {
-    pub id: u32,
-    pub category: String,
-    pub center: [f64; 3],
-}
+/// An object of `objects.json` (the schema is `scene::objects`'s).
+pub use scene::objects::SceneObject;
 
 /// The scene mesh file of a folder: scene.json's `glb`, else its one glb.
 pub fn scene_mesh_path(folder: &Path) -> Result<PathBuf, SceneError> {
@@ -83,47 +82,12 @@ pub fn scene_mesh_path(folder: &Path) -> Result<PathBuf, SceneError> {
     }
 }
 
-/// `objects.json` (ours, or the virtual scanner's truth): `{"objects":
-/// [{"id", "category", "obb": {"center": [x, y, z], …}}]}`.
+/// `objects.json` through `scene::objects`, its error as ours.
 pub fn read_objects(path: &Path) -> Result<Vec<SceneObject>, SceneError> {
-    let err = |message: String| SceneError::File {
-        path: path.to_owned(),
-        message,
-    };
-    let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
-    parse_objects(&bytes).map_err(err)
-}
-
-pub fn parse_objects(bytes: &[u8]) -> Result<Vec<SceneObject>, String> {
-    let v: serde_json::Value =
-        serde_json::from_slice(bytes).map_err(|e| format!("not JSON: {e}"))?;
-    let list = v["objects"].as_array().ok_or("no `objects` list")?;
-    list.iter()
-        .enumerate()
-        .map(|(k, o)| {
-            let id = o["id"]
-                .as_u64()
-                .and_then(|i| u32::try_from(i).ok())
-                .ok_or(format!("object {k}: no integer `id`"))?;
-            let category = o["category"]
-                .as_str()
-                .ok_or(format!("object {id}: no `category`"))?
-                .to_string();
-            let c = &o["obb"]["center"];
-            let center = [0, 1, 2].map(|i| c[i].as_f64());
-            let [Some(x), Some(y), Some(z)] = center else {
-                return Err(format!("object {id}: no `obb.center` [x, y, z]"));
-            };
-            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-                return Err(format!("object {id}: centre is not finite"));
-            }
-            Ok(SceneObject {
-                id,
-                category,
-                center: [x, y, z],
-            })
-        })
-        .collect()
+    scene::objects::read(path).map_err(|e| SceneError::File {
+        path: e.path,
+        message: e.message,
+    })
 }
 
 #[derive(Default)]
@@ -341,6 +305,161 @@ pub fn made_with(
         "navigation": params.nav,
         "rooms": params.rooms,
     })
+}
+
+/// Which body `auto` derives the rooms for.
+#[derive(Clone, Debug)]
+pub enum BodyChoice {
+    /// The body (and grid) landmarks.json records, else Habitat's agent.
+    Recorded,
+    /// This body, replacing a recorded one (`--urdf`, `--default-agent`).
+    Derive(Agent),
+}
+
+pub struct FolderOptions<'a> {
+    pub body: BodyChoice,
+    /// The grid cell (m); `None`: the recorded one, else the default.
+    pub cell: Option<f64>,
+    pub stats: Option<&'a RoomStats>,
+    /// Objects file (default: the folder's objects.json, if any).
+    pub objects: Option<&'a Path>,
+    /// Who writes `made_with` ("mklandmarks 0.1.0").
+    pub tool: &'a str,
+}
+
+/// What `auto_folder` wrote and found.
+pub struct FolderOutcome {
+    pub marks: Landmarks,
+    pub result: AutoResult,
+    pub objects: usize,
+    pub landmarks_path: PathBuf,
+    pub picture_path: PathBuf,
+}
+
+/// `mklandmarks auto` on a scene folder: automatic rooms for the chosen
+/// body and grid, merged with the hand edits of its landmarks.json (under
+/// the folder lock), written with the body and grid in `made_with` and the
+/// picture `landmarks.png`.
+pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, SceneError> {
+    let file_err = |path: &Path, message: String| SceneError::File {
+        path: path.to_owned(),
+        message,
+    };
+    if let Some(cell) = opts.cell {
+        if !(cell.is_finite() && nav::CELL_RANGE.contains(&cell)) {
+            return Err(file_err(
+                scene,
+                format!(
+                    "--cell must be between {} and {} m, got {cell}",
+                    nav::CELL_RANGE.start(),
+                    nav::CELL_RANGE.end()
+                ),
+            ));
+        }
+    }
+    let mesh_path = scene_mesh_path(scene)?;
+    let (mesh, _) =
+        ingest::read_mesh(&mesh_path).map_err(|e| file_err(&mesh_path, e.to_string()))?;
+    let objects_path = opts.objects.map(Path::to_path_buf).or_else(|| {
+        let p = scene.join("objects.json");
+        p.exists().then_some(p)
+    });
+    let objects = match &objects_path {
+        Some(p) => read_objects(p)?,
+        None => Vec::new(),
+    };
+    // Hand edits first: a broken landmarks.json must stop us, not vanish.
+    let path = scene.join(crate::file::FILE_NAME);
+    let _lock = scene::output::lock_folder_of(&path)
+        .map_err(|e| file_err(scene, format!("cannot lock: {e}")))?;
+    let mut marks = if path.exists() {
+        Landmarks::read(&path).map_err(|e| file_err(&path, e.to_string()))?
+    } else {
+        Landmarks::default()
+    };
+    let recorded = marks.recorded_settings().map_err(|m| file_err(&path, m))?;
+    let (body, mut params) = match (&opts.body, recorded) {
+        (BodyChoice::Derive(b), recorded) => (
+            b.clone(),
+            AutoParams {
+                nav: recorded.as_ref().map(|r| r.nav.clone()).unwrap_or_default(),
+                rooms: recorded.map(|r| r.rooms).unwrap_or_default(),
+            },
+        ),
+        (BodyChoice::Recorded, Some(r)) => (
+            r.body,
+            AutoParams {
+                nav: r.nav,
+                rooms: r.rooms,
+            },
+        ),
+        (BodyChoice::Recorded, None) => (Agent::default(), AutoParams::default()),
+    };
+    if let Some(cell) = opts.cell {
+        params.nav.cell = cell;
+    }
+    let result = run(&mesh, &body, &objects, opts.stats, &params)
+        .map_err(|e| file_err(&mesh_path, e.to_string()))?;
+    let made = made_with(
+        opts.tool,
+        &mesh_path,
+        objects.len(),
+        opts.stats.is_some(),
+        &body,
+        &params,
+    );
+    marks.merge_auto(result.rooms.clone(), result.levels.clone(), made);
+    marks
+        .write(&path)
+        .map_err(|e| file_err(&path, format!("cannot write: {e}")))?;
+    let png = scene.join("landmarks.png");
+    scene::output::write_atomic(
+        &png,
+        &scene::draw::png_bytes(&crate::render::render(&result, &marks.rooms)),
+    )
+    .map_err(|e| file_err(&png, format!("cannot write: {e}")))?;
+    Ok(FolderOutcome {
+        marks,
+        result,
+        objects: objects.len(),
+        landmarks_path: path,
+        picture_path: png,
+    })
+}
+
+/// The body and grid a later stage works with: what the scene's
+/// landmarks.json records (else `given`, else Habitat's agent with the
+/// default grid). A `given` body that disagrees with the recorded one is
+/// an error naming both.
+pub fn settled_body(
+    landmarks: Option<(&Landmarks, &Path)>,
+    given: Option<&Agent>,
+) -> Result<(Agent, NavParams), SceneError> {
+    let Some((marks, path)) = landmarks else {
+        return Ok((given.cloned().unwrap_or_default(), NavParams::default()));
+    };
+    let recorded = marks
+        .recorded_settings()
+        .map_err(|message| SceneError::File {
+            path: path.to_owned(),
+            message,
+        })?;
+    match (recorded, given) {
+        (None, given) => Ok((given.cloned().unwrap_or_default(), NavParams::default())),
+        (Some(r), Some(g)) if !r.body.same_body(g) => {
+            Err(SceneError::Body(crate::agent::BodyMismatch {
+                recorded_in: path.to_owned(),
+                what: "the landmarks were derived for the body",
+                recorded: r.body,
+                given: g.clone(),
+                remedy: format!(
+                    "give that body's URDF (mkepisodes and the annotation page read it from landmarks.json when --urdf is left out), or derive the landmarks again for this one (`mklandmarks auto {} --urdf …`)",
+                    scene::output::folder_of(path).display()
+                ),
+            }))
+        }
+        (Some(r), _) => Ok((r.body, r.nav)),
+    }
 }
 
 /// Millimetres are what a landmark needs, and they keep files short and

@@ -9,6 +9,9 @@
 //! automatic room found again (its polygon holds the old one's centre);
 //! other new rooms take the smallest id neither used nor removed.
 
+use crate::agent::Agent;
+use crate::nav::NavParams;
+use crate::rooms::RoomParams;
 use crate::vocab;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -91,6 +94,16 @@ impl Default for Landmarks {
     }
 }
 
+/// What the stage that derived the automatic rooms chose, as `made_with`
+/// records it: the robot body and the grid (and room) settings. Every
+/// later stage reads them from here instead of choosing again.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordedSettings {
+    pub body: Agent,
+    pub nav: NavParams,
+    pub rooms: RoomParams,
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum EditError {
     #[error("{path}: {message}")]
@@ -143,8 +156,42 @@ impl Landmarks {
         Ok(l)
     }
 
+    /// The body and grid `auto` recorded (`made_with`'s `agent`,
+    /// `navigation` and `rooms`); `None` for files no `auto` made
+    /// (imports). Half a record, or one that does not parse or check, is
+    /// an error: a stage must not guess the body.
+    pub fn recorded_settings(&self) -> Result<Option<RecordedSettings>, String> {
+        let m = &self.made_with;
+        let (agent, nav) = (m.get("agent"), m.get("navigation"));
+        let (agent, nav) = match (agent, nav) {
+            (None, None) => return Ok(None),
+            (Some(a), Some(n)) => (a, n),
+            _ => {
+                return Err(
+                    "`made_with` records only one of `agent` and `navigation`; rerun `mklandmarks auto`"
+                        .into(),
+                )
+            }
+        };
+        let body: Agent = serde_json::from_value(agent.clone())
+            .map_err(|e| format!("`made_with.agent` is not a robot body: {e}"))?;
+        body.check()
+            .map_err(|e| format!("`made_with.agent`: {e}"))?;
+        let nav: NavParams = serde_json::from_value(nav.clone())
+            .map_err(|e| format!("`made_with.navigation` is not a grid's settings: {e}"))?;
+        nav.check()
+            .map_err(|e| format!("`made_with.navigation`: {e}"))?;
+        let rooms: RoomParams = match m.get("rooms") {
+            Some(r) => serde_json::from_value(r.clone())
+                .map_err(|e| format!("`made_with.rooms` is not room settings: {e}"))?,
+            None => RoomParams::default(),
+        };
+        Ok(Some(RecordedSettings { body, nav, rooms }))
+    }
+
     /// Values a reader relies on: finite coordinates, unique ids, known types.
     pub fn validate(&self) -> Result<(), String> {
+        self.recorded_settings()?;
         let mut ids: Vec<u32> = self.rooms.iter().map(|r| r.id).collect();
         ids.sort_unstable();
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {

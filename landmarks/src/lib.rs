@@ -5,7 +5,6 @@ pub mod agent;
 pub mod auto;
 pub mod file;
 pub mod fmm;
-pub mod font;
 pub mod import;
 pub mod nav;
 pub mod quality;

@@ -22,23 +22,9 @@ use crate::agent::Agent;
 use rayon::prelude::*;
 use scene::Mesh;
 
-mod vec3 {
-    pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-    }
-    pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    }
-    pub fn norm(a: [f64; 3]) -> f64 {
-        (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-    }
-}
+use scene::vec3;
 
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NavParams {
     pub cell: f64,
     /// Floor area (m²) a height needs to be a level of its own.
@@ -64,6 +50,38 @@ impl Default for NavParams {
             max_floor_hole: 4.0,
             wall_band: [1.2, 1.8],
         }
+    }
+}
+
+/// The grid cell `mklandmarks auto --cell` accepts (m).
+pub const CELL_RANGE: std::ops::RangeInclusive<f64> = 0.005..=0.5;
+
+impl NavParams {
+    /// What `build` relies on: a cell in [`CELL_RANGE`], finite positive
+    /// areas and heights, an ordered wall band.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.cell.is_finite() && CELL_RANGE.contains(&self.cell)) {
+            return Err(format!(
+                "cell {} m is not between {} and {} m",
+                self.cell,
+                CELL_RANGE.start(),
+                CELL_RANGE.end()
+            ));
+        }
+        let others = [
+            self.min_level_area,
+            self.min_storey,
+            self.max_ceiling,
+            self.max_floor_hole,
+        ];
+        if !others.iter().all(|v| v.is_finite() && *v >= 0.0)
+            || !(self.wall_band[0].is_finite()
+                && self.wall_band[1].is_finite()
+                && self.wall_band[0] < self.wall_band[1])
+        {
+            return Err("a level, ceiling, hole or wall-band setting is not a finite, ordered, non-negative number".into());
+        }
+        Ok(())
     }
 }
 

@@ -3,8 +3,8 @@
 
 use crate::auto::AutoResult;
 use crate::file::Room;
-use crate::font;
 use image::{Rgb, RgbImage};
+use scene::font;
 
 /// Pixels per grid cell.
 const SCALE: u32 = 3;
@@ -106,20 +106,3 @@ pub fn render(result: &AutoResult, rooms: &[Room]) -> RgbImage {
     }
     img
 }
-
-/// A picture as PNG bytes (landmarks.png, and the pictures of `roomstats`
-/// and `mkepisodes`).
-pub fn png_bytes(img: &RgbImage) -> Vec<u8> {
-    let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(
-            img.as_raw(),
-            img.width(),
-            img.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .expect("PNG encoding into memory");
-    out
-}
-
-use image::ImageEncoder;

@@ -11,7 +11,7 @@ use crate::nav::{components, distance_transform, neighbours};
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RoomParams {
     /// Seeds: cells at least this far (m) from a wall. Must exceed half
     /// the widest door and stay below half the narrowest room.

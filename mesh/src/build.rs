@@ -11,6 +11,7 @@ use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
 use crate::voxel::VoxelGrid;
 use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanSet};
+use scene::hash::Fnv1a64;
 use scene::{scan_to_scene, Material, Mesh, PointChunk, UpAxis};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -133,7 +134,7 @@ fn file_hash(path: &Path) -> Result<String, BuildError> {
     use std::io::Read;
     let mut f = std::fs::File::open(path)
         .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?;
-    let mut h: u64 = 0xcbf29ce484222325;
+    let mut h = Fnv1a64::default();
     let mut buf = vec![0u8; 1 << 20];
     loop {
         let n = f
@@ -142,20 +143,9 @@ fn file_hash(path: &Path) -> Result<String, BuildError> {
         if n == 0 {
             break;
         }
-        h = fnv1a_raw(&buf[..n], h);
+        h.bytes(&buf[..n]);
     }
-    Ok(format!("fnv1a64:{h:016x}"))
-}
-
-fn fnv1a_raw(bytes: &[u8], mut h: u64) -> u64 {
-    for &b in bytes {
-        h = (h ^ b as u64).wrapping_mul(0x100000001b3);
-    }
-    h
-}
-
-fn fnv1a(bytes: &[u8], h: u64) -> String {
-    format!("fnv1a64:{:016x}", fnv1a_raw(bytes, h))
+    Ok(format!("fnv1a64:{}", h.hex()))
 }
 
 /// What a build depends on: the tool version, every input's content (and
@@ -182,7 +172,7 @@ fn build_key(inputs: &[PathBuf], p: &BuildParams) -> Result<BuildKey, BuildError
     });
     let bytes = serde_json::to_vec(&all).expect("plain data");
     Ok(BuildKey {
-        key: fnv1a(&bytes, 0xcbf29ce484222325),
+        key: format!("fnv1a64:{}", Fnv1a64::default().bytes(&bytes).hex()),
         inputs: listed,
     })
 }
@@ -264,10 +254,10 @@ pub fn build_with_progress(
     // A bad objects file fails before any heavy work.
     let objects = match &p.objects {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?;
+            let objects =
+                scene::objects::read(path).map_err(|e| BuildError::Input(e.to_string()))?;
             Some(
-                crate::semantics::read_objects(&text)
+                scene::objects::boxes(&objects)
                     .map_err(|e| BuildError::Input(format!("{}: {e}", path.display())))?,
             )
         }
@@ -562,7 +552,7 @@ struct SceneFolder<'a> {
     mesh: &'a Mesh,
     /// A vertex-coloured version of `mesh` for preview.png.
     preview: &'a Mesh,
-    objects: Option<&'a [crate::semantics::ObjectBox]>,
+    objects: Option<&'a [scene::objects::ObjectBox]>,
     /// Counts go into scene.json, timings into timings.json.
     report: &'a BuildReport,
     key: &'a BuildKey,
@@ -614,7 +604,7 @@ fn write_scene_folder(
     let mut labelled_triangles = None;
     let mut semantic_json = serde_json::Value::Null;
     if let (Some(objs), Some(path)) = (objects, &p.objects) {
-        let labels = crate::semantics::label_triangles(mesh, objs, 0.03);
+        let labels = scene::objects::label_triangles(mesh, objs, 0.03);
         let (sem, txt) = crate::semantics::semantic(mesh, objs, &labels);
         let n = labels.iter().filter(|l| l.is_some()).count();
         labelled_triangles = Some(n);
@@ -689,7 +679,7 @@ fn build_from_mesh(
     input: &Path,
     out: &Path,
     p: &BuildParams,
-    objects: Option<&[crate::semantics::ObjectBox]>,
+    objects: Option<&[scene::objects::ObjectBox]>,
     key: &BuildKey,
 ) -> Result<BuildReport, BuildError> {
     let t0 = Instant::now();

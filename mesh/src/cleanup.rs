@@ -8,7 +8,7 @@
 
 use crate::grid_hash::GridMap;
 use crate::tsdf::ColoredMesh;
-use crate::vec3::{cross, dot, norm, sub};
+use scene::vec3::{cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct CleanupParams {

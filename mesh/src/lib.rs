@@ -20,5 +20,4 @@ pub mod simplify;
 pub mod texture;
 pub mod tripod;
 pub mod tsdf;
-pub mod vec3;
 pub mod voxel;

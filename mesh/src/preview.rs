@@ -3,7 +3,7 @@
 //! of vertex heights, are skipped), flat-shaded by each face's colour and
 //! slope so walls read as outlines.
 
-use crate::vec3::{cross, norm, sub};
+use scene::vec3::{cross, norm, sub};
 use scene::Mesh;
 
 /// Render at `metres_per_pixel`, the longer side at most `max_side` pixels.

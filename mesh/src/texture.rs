@@ -19,8 +19,8 @@
 use crate::cleanup::{edge_faces, find};
 use crate::neighbours::Neighbours;
 use crate::tsdf::ColoredMesh;
-use crate::vec3::{cross, dot, norm, sub};
 use rayon::prelude::*;
+use scene::vec3::{cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct TextureParams {

@@ -17,7 +17,7 @@
 //! a balcony edge) gets no cap.
 
 use crate::tsdf::ColoredMesh;
-use crate::vec3::{cross, norm, sub};
+use scene::vec3::{cross, norm, sub};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct CapParams {

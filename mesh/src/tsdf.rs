@@ -13,8 +13,8 @@
 //! does not depend on the thread schedule.
 
 use crate::grid_hash::GridMap;
-use crate::vec3::{cross, sub};
 use rayon::prelude::*;
+use scene::vec3::{cross, sub};
 use std::sync::atomic::{AtomicU32, Ordering};
 
 #[derive(Clone, Copy, Debug)]

@@ -307,7 +307,8 @@ fn bad_inputs_leave_no_scene_folder() {
     )
     .unwrap_err();
     assert!(
-        e.to_string().contains("objects.json") && e.to_string().contains("object 0"),
+        e.to_string().contains("objects.json")
+            && e.to_string().contains("object 1: no `obb.center`"),
         "{e}"
     );
     std::fs::remove_file(&bad).unwrap();

@@ -3,7 +3,7 @@
 //! exterior walls, floor and ceiling. World frame: Z-up, metres, floor at 0.
 
 use crate::geometry::{Geometry, Owner};
-use crate::rng::Rng;
+use scene::rng::SplitMix64;
 
 pub const WALL_HEIGHT: f64 = 2.6;
 pub const WALL_THICKNESS: f64 = 0.12;
@@ -154,7 +154,7 @@ const EPS: f64 = 1e-6;
 const MIN_SIDE: f64 = 2.2;
 
 /// Split the footprint into `n` rectangles (binary space partition).
-fn partition(rng: &mut Rng, footprint: Rect, n: usize) -> Vec<Rect> {
+fn partition(rng: &mut SplitMix64, footprint: Rect, n: usize) -> Vec<Rect> {
     let mut rects = vec![footprint];
     let mut stuck = 0;
     while rects.len() < n && stuck < 50 {
@@ -162,7 +162,7 @@ fn partition(rng: &mut Rng, footprint: Rect, n: usize) -> Vec<Rect> {
         let k = if rng.chance(0.7) {
             0
         } else {
-            rng.below(rects.len().min(3))
+            rng.below_modulo(rects.len().min(3))
         };
         let r = rects[k];
         let along_x = if (r.w() - r.h()).abs() < 0.5 {
@@ -464,7 +464,7 @@ fn boundaries(rooms: &[Room]) -> Vec<Segment> {
 /// Generate a building of about `n_rooms` rooms (4–12).
 pub fn generate(seed: u64, n_rooms: usize) -> Building {
     let n_rooms = n_rooms.clamp(4, 12);
-    let mut rng = Rng::new(seed);
+    let mut rng = SplitMix64::seeded(seed);
     let area = n_rooms as f64 * rng.range(11.0, 16.0);
     let w = ((area * rng.range(1.1, 1.6)).sqrt() * 20.0).round() / 20.0;
     let d = ((area / w) * 20.0).round() / 20.0;
@@ -481,8 +481,8 @@ pub fn generate(seed: u64, n_rooms: usize) -> Building {
     let mut tries = 0;
     while groups.len() > n_rooms && tries < 400 {
         tries += 1;
-        let i = rng.below(groups.len());
-        let j = rng.below(groups.len());
+        let i = rng.below_modulo(groups.len());
+        let j = rng.below_modulo(groups.len());
         if i == j || groups[i].len() > 1 || groups[j].len() > 1 {
             continue;
         }
@@ -555,7 +555,7 @@ fn private(kind: &str) -> bool {
 
 /// Doors along a spanning tree of the room adjacency (plus a few extra),
 /// one entrance from outside, windows in exterior walls.
-fn place_openings(rng: &mut Rng, rooms: &[Room], segs: &[Segment]) -> Vec<Opening> {
+fn place_openings(rng: &mut SplitMix64, rooms: &[Room], segs: &[Segment]) -> Vec<Opening> {
     let n = rooms.len();
     // Longest shared segment per room pair.
     let mut best: Vec<Vec<Option<Segment>>> = vec![vec![None; n]; n];
@@ -569,7 +569,7 @@ fn place_openings(rng: &mut Rng, rooms: &[Room], segs: &[Segment]) -> Vec<Openin
             }
         }
     }
-    let door_on = |rng: &mut Rng, s: &Segment, rooms2: [Option<usize>; 2]| {
+    let door_on = |rng: &mut SplitMix64, s: &Segment, rooms2: [Option<usize>; 2]| {
         let margin = 0.15 + WALL_THICKNESS;
         let lo = s.lo + margin;
         let hi = (s.hi - margin - DOOR_WIDTH).max(lo);
@@ -616,11 +616,11 @@ fn place_openings(rng: &mut Rng, rooms: &[Room], segs: &[Segment]) -> Vec<Openin
             .filter(|&(a, _)| !private(rooms[a].kind))
             .collect();
         let pick = if !hubs.is_empty() && rng.chance(0.8) {
-            hubs[rng.below(hubs.len())]
+            hubs[rng.below_modulo(hubs.len())]
         } else if !public.is_empty() {
-            public[rng.below(public.len())]
+            public[rng.below_modulo(public.len())]
         } else {
-            frontier[rng.below(frontier.len())]
+            frontier[rng.below_modulo(frontier.len())]
         };
         let (a, b) = pick;
         reached[b] = true;
@@ -688,7 +688,7 @@ fn place_openings(rng: &mut Rng, rooms: &[Room], segs: &[Segment]) -> Vec<Openin
     openings
 }
 
-fn paint(rng: &mut Rng, kind: &str) -> ([u8; 3], f32) {
+fn paint(rng: &mut SplitMix64, kind: &str) -> ([u8; 3], f32) {
     let palette: [([u8; 3], f32); 6] = [
         ([236, 232, 222], 0.82),
         ([214, 226, 232], 0.78),
@@ -700,7 +700,7 @@ fn paint(rng: &mut Rng, kind: &str) -> ([u8; 3], f32) {
     if matches!(kind, "bathroom" | "toilet") {
         return ([220, 230, 236], 0.7);
     }
-    palette[rng.below(palette.len())]
+    palette[rng.below_modulo(palette.len())]
 }
 
 fn floor_of(kind: &str) -> (&'static str, [u8; 3], f32) {
@@ -714,7 +714,7 @@ fn floor_of(kind: &str) -> (&'static str, [u8; 3], f32) {
 }
 
 fn build_geometry(
-    rng: &mut Rng,
+    rng: &mut SplitMix64,
     rooms: &[Room],
     segs: &[Segment],
     openings: &[Opening],

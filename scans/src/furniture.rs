@@ -5,7 +5,7 @@
 
 use crate::building::{Axis, Building, Opening, Segment, WALL_HEIGHT, WALL_THICKNESS};
 use crate::geometry::{Geometry, Owner};
-use crate::rng::Rng;
+use scene::rng::SplitMix64;
 
 /// The 21 ObjectNav categories with their mpcat40 indices.
 pub const CATEGORIES: [(&str, u32); 21] = scene::vocab::OBJECTNAV_CATEGORIES;
@@ -388,7 +388,7 @@ fn door_zones(openings: &[Opening]) -> Vec<[f64; 4]> {
 /// Choose and place objects in every room; adds their triangles to the
 /// building's geometry and returns them.
 pub fn furnish(seed: u64, b: &mut Building) -> Vec<Object> {
-    let mut rng = Rng::new(seed ^ 0xF0_11_F0_11);
+    let mut rng = SplitMix64::seeded(seed ^ 0xF0_11_F0_11);
     let mut objects: Vec<Object> = Vec::new();
     let doors = door_zones(&b.openings);
     for room in b.rooms.clone() {
@@ -403,7 +403,7 @@ pub fn furnish(seed: u64, b: &mut Building) -> Vec<Object> {
         }
         // The exceptions that real homes have.
         if rng.chance(0.15) {
-            wanted.push((CATEGORIES[rng.below(CATEGORIES.len())].0, 40));
+            wanted.push((CATEGORIES[rng.below_modulo(CATEGORIES.len())].0, 40));
         }
         let segs: Vec<Segment> = b
             .segments
@@ -423,17 +423,17 @@ pub fn furnish(seed: u64, b: &mut Building) -> Vec<Object> {
                         if segs.is_empty() {
                             None
                         } else {
-                            let s = segs[rng.below(segs.len())];
+                            let s = segs[rng.below_modulo(segs.len())];
                             against_wall(&mut rng, &room, &s, size, sp.place)
                         }
                     }
                     Place::Free => {
-                        let r = room.rects[rng.below(room.rects.len())];
+                        let r = room.rects[rng.below_modulo(room.rects.len())];
                         let m = 0.3 + WALL_THICKNESS;
                         if r.w() < size[0] + 2.0 * m || r.h() < size[1] + 2.0 * m {
                             None
                         } else {
-                            let yaw = rng.below(4) as f64 * std::f64::consts::FRAC_PI_2;
+                            let yaw = rng.below_modulo(4) as f64 * std::f64::consts::FRAC_PI_2;
                             let c = [
                                 rng.range(r.x0 + m + size[1], r.x1 - m - size[1]),
                                 rng.range(r.y0 + m + size[1], r.y1 - m - size[1]),
@@ -449,7 +449,7 @@ pub fn furnish(seed: u64, b: &mut Building) -> Vec<Object> {
                         if cands.is_empty() {
                             None
                         } else {
-                            let h = cands[rng.below(cands.len())];
+                            let h = cands[rng.below_modulo(cands.len())];
                             let f = h.footprint();
                             let (w, d) = (
                                 (f[2] - f[0]) / 2.0 - size[0] / 2.0,
@@ -552,7 +552,7 @@ pub fn furnish(seed: u64, b: &mut Building) -> Vec<Object> {
 
 /// A spot against segment `s` inside `room`: centre, base height, yaw.
 fn against_wall(
-    rng: &mut Rng,
+    rng: &mut SplitMix64,
     room: &crate::building::Room,
     s: &Segment,
     size: [f64; 3],

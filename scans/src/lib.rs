@@ -6,7 +6,6 @@ pub mod building;
 pub mod export;
 pub mod furniture;
 pub mod geometry;
-pub mod rng;
 pub mod scanner;
 pub mod truth;
 

@@ -8,11 +8,11 @@
 use crate::building::{Building, WALL_THICKNESS};
 use crate::furniture::Object;
 use crate::geometry::Geometry;
-use crate::rng::{hash01, hash_normal, key, Rng};
 use ingest::e57_write::RawPoint;
 use parry3d::math::{Isometry, Point, Vector};
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::{FeatureId, TriMesh};
+use scene::rng::{hash01, hash_normal, key, SplitMix64};
 
 pub const TRIPOD_HEIGHT: f64 = 1.5;
 pub const MIN_ELEVATION_DEG: f64 = -60.0;
@@ -85,7 +85,7 @@ pub fn place_setups(
     count: Option<usize>,
     people: usize,
 ) -> Vec<Setup> {
-    let mut rng = Rng::new(seed ^ 0x5CA7_7E57);
+    let mut rng = SplitMix64::seeded(seed ^ 0x5CA7_7E57);
     let free = |p: [f64; 2], r: f64| {
         objects.iter().all(|o| {
             let f = o.footprint();
@@ -139,8 +139,8 @@ pub fn place_setups(
             let mut tries = 0;
             while crowd.len() < people && tries < 200 {
                 tries += 1;
-                let r = &b.rooms[rng.below(b.rooms.len())];
-                let rect = r.rects[rng.below(r.rects.len())];
+                let r = &b.rooms[rng.below_modulo(b.rooms.len())];
+                let rect = r.rects[rng.below_modulo(r.rects.len())];
                 let q = [
                     rng.range(rect.x0 + 0.4, rect.x1 - 0.4),
                     rng.range(rect.y0 + 0.4, rect.y1 - 0.4),

@@ -5,10 +5,10 @@
 use crate::building::{Building, WALL_HEIGHT};
 use crate::furniture::{mpcat40, Object};
 use crate::geometry::Owner;
-use crate::rng::{hash01, key};
 use crate::scanner::{cast_people, Scene, Setup, MAX_RANGE, MIN_ELEVATION_DEG};
 use rayon::prelude::*;
 use scene::ply::PlyPoint;
+use scene::rng::{hash01, key};
 use scene::{scan_to_scene, Fields, Material, Mesh, UpAxis};
 use serde_json::{json, Value};
 use std::path::Path;

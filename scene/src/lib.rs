@@ -3,13 +3,19 @@
 //! types; none of them does I/O on scanner formats (that is `ingest`).
 
 pub mod bad_inputs;
+pub mod draw;
+pub mod font;
 pub mod frame;
 pub mod glb;
+pub mod hash;
 pub mod mesh;
+pub mod objects;
 pub mod output;
 pub mod ply;
 pub mod points;
 pub mod pose;
+pub mod rng;
+pub mod vec3;
 pub mod vocab;
 
 pub use frame::{scan_to_scene, SCAN_TO_SCENE};

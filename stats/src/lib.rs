@@ -12,10 +12,10 @@
 //! (all of them, so files from different scene sets line up). Rooms typed
 //! `unknown` and objects outside the 21 categories are counted apart.
 
-use landmarks::auto::{read_objects, SceneObject};
 use landmarks::file::{Landmarks, FILE_NAME};
 use landmarks::room_stats::RoomStats;
 use landmarks::vocab;
+use scene::objects::SceneObject;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -92,7 +92,7 @@ fn scene_rooms(
         ));
     }
     let objects: Vec<SceneObject> =
-        read_objects(&obj_path).map_err(|e| err(obj_path.clone(), e.message()))?;
+        scene::objects::read(&obj_path).map_err(|e| err(obj_path.clone(), e.message))?;
     let by_id: BTreeMap<u32, &SceneObject> = objects.iter().map(|o| (o.id, o)).collect();
     let mut out = Vec::new();
     for r in &marks.rooms {
@@ -234,7 +234,7 @@ pub fn to_csv(s: &RoomStats) -> String {
 /// the room types seen (α-smoothed like the file's, which spreads over
 /// all 30 types), dark for likely.
 pub fn heat_map(s: &RoomStats) -> image::RgbImage {
-    use landmarks::font;
+    use scene::font;
     let rows: Vec<usize> = (0..s.room_types.len())
         .filter(|&t| s.rooms.get(t).copied().unwrap_or(0.0) > 0.0)
         .collect();

@@ -32,6 +32,11 @@ struct Cli {
     max_geodesic: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The robot body: the one each scene's landmarks.json records (from
+    /// `mklandmarks auto --urdf …`); a --urdf here must be that body, and
+    /// is used only for scenes that record none.
+    #[command(flatten)]
+    body: landmarks::agent::BodyArgs,
     #[arg(long)]
     json: bool,
 }
@@ -63,7 +68,7 @@ fn parse_splits(s: &str) -> Result<Vec<(String, f64)>> {
 /// while there are enough.
 fn assign(n: usize, splits: &[(String, f64)], seed: u64) -> Vec<usize> {
     let mut order: Vec<usize> = (0..n).collect();
-    let mut rng = export::Rng::new(seed, "splits");
+    let mut rng = scene::rng::SplitMix64::keyed(seed, "splits");
     for i in (1..n).rev() {
         order.swap(i, rng.below(i + 1));
     }
@@ -128,6 +133,7 @@ fn run(cli: Cli) -> Result<()> {
         max_geodesic: cli.max_geodesic,
         seed: cli.seed,
     };
+    let given = cli.body.given()?;
     let split_of = assign(cli.scenes.len(), &splits, cli.seed);
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::new(cli.scenes.len() as u64)
@@ -141,8 +147,21 @@ fn run(cli: Cli) -> Result<()> {
     let mut contents = Vec::new();
     let mut reports = Vec::new();
     let mut names = std::collections::BTreeSet::new();
+    // One body per dataset: the evaluator checks episodes against one.
+    let mut first_body: Option<(PathBuf, landmarks::agent::Agent)> = None;
     for (k, folder) in cli.scenes.iter().enumerate() {
-        let input = export::read_scene(folder)?;
+        let input = export::read_scene(folder, given.as_ref())?;
+        match &first_body {
+            Some((first, body)) if !body.same_body(&input.body) => bail!(
+                "{}: the scene's body {} is not {}'s {}: one dataset is for one body",
+                folder.display(),
+                input.body.describe(),
+                first.display(),
+                body.describe()
+            ),
+            Some(_) => {}
+            None => first_body = Some((folder.clone(), input.body.clone())),
+        }
         if !names.insert(input.name.clone()) {
             bail!(
                 "{}: two scenes are named `{}`",
@@ -225,7 +244,7 @@ fn run(cli: Cli) -> Result<()> {
         ),
     ] {
         let path = cli.out.join(name);
-        scene::output::write_atomic(&path, &landmarks::render::png_bytes(&img))
+        scene::output::write_atomic(&path, &scene::draw::png_bytes(&img))
             .with_context(|| format!("{}", path.display()))?;
     }
     let summary = serde_json::json!({

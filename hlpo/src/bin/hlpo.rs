@@ -49,6 +49,10 @@ struct PipelineArgs {
     /// AI2-THOR houses.
     #[arg(long)]
     room_stats: Option<PathBuf>,
+    /// The robot's URDF (default: Habitat's ObjectNav agent): the landmarks,
+    /// episodes and evaluation are for its body.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
     #[arg(long, default_value_t = 1000)]
     episodes_per_scene: usize,
     /// Episodes each agent is evaluated on.
@@ -111,9 +115,10 @@ struct TrainArgs {
     /// Environments per worker (default: the preset's).
     #[arg(long)]
     envs: Option<usize>,
-    /// The agent model: a URDF (default: habitat's ObjectNav agent).
-    #[arg(long)]
-    urdf: Option<PathBuf>,
+    /// The robot body (default: habitat's ObjectNav agent); it must be the
+    /// body the dataset's episodes and the scenes' landmarks were made for.
+    #[command(flatten)]
+    body: landmarks::agent::BodyArgs,
     /// Print the last update's metrics as JSON.
     #[arg(long)]
     json: bool,
@@ -130,9 +135,7 @@ struct EvalArgs {
     /// the dataset folder's parent.
     #[arg(long)]
     scenes: Option<PathBuf>,
-    /// Agent name(s), comma-separated: oracle, random, hlpo-plan,
-    /// hlpo-map, planning.
-    #[arg(long)]
+    #[arg(long, help = hlpo::agents::help())]
     agent: String,
     /// The first N episodes of the split (all by default).
     #[arg(long)]
@@ -160,9 +163,10 @@ struct EvalArgs {
     /// Add habitat's `look_up`/`look_down` (30°) to the action space.
     #[arg(long)]
     tilt: bool,
-    /// The agent model: a URDF (default: habitat's ObjectNav agent).
-    #[arg(long)]
-    urdf: Option<PathBuf>,
+    /// The robot body (default: habitat's ObjectNav agent); it must be the
+    /// body the dataset's episodes and the scenes' landmarks were made for.
+    #[command(flatten)]
+    body: landmarks::agent::BodyArgs,
     /// Semantic sensor modes, comma-separated: gt (ground truth) and/or
     /// noisy (the "learned semantic" noise model).
     #[arg(long, default_value = "gt")]
@@ -241,6 +245,7 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
         objects: a.objects,
         out: a.out,
         room_stats: a.room_stats,
+        urdf: a.urdf,
         episodes_per_scene: a.episodes_per_scene,
         eval_episodes: a.eval_episodes,
         record_episodes: a.record_episodes,
@@ -295,10 +300,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         other => bail!("--device: `{other}` is neither cpu nor cuda"),
     };
     let device = train::device(device_kind).map_err(|e| anyhow::anyhow!(e))?;
-    let agent_model = match &a.urdf {
-        Some(p) => landmarks::agent::Agent::from_urdf(p, None)?,
-        None => landmarks::agent::Agent::default(),
-    };
+    let agent_model = a.body.given()?.unwrap_or_default();
     let scenes_dir = scenes_dir_for(&a.dataset, &a.scenes)?;
     let data = train::load_data(&a.dataset, &a.split, &scenes_dir, &agent_model, skill)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.dataset.display()))?;
@@ -366,10 +368,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
 }
 
 fn eval_cmd(a: EvalArgs) -> Result<()> {
-    let agent_model = match &a.urdf {
-        Some(p) => landmarks::agent::Agent::from_urdf(p, None)?,
-        None => landmarks::agent::Agent::default(),
-    };
+    let agent_model = a.body.given()?.unwrap_or_default();
     let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
     let ctx = hlpo::agents::AgentContext {
         room_stats: match &a.room_stats {
@@ -428,7 +427,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         if hlpo::agents::make(n, 0, "", &ctx).is_none() {
             bail!(
                 "--agent: unknown agent `{n}` (known: {})",
-                hlpo::agents::AGENTS.join(", ")
+                hlpo::agents::names()
             );
         }
     }

@@ -5,7 +5,8 @@
 use super::presets::Skill;
 use super::train::Metrics;
 use image::{Rgb, RgbImage};
-use landmarks::font;
+use scene::draw::plot_line;
+use scene::font;
 
 /// The metrics a skill's figure shows: (label, value, colour).
 fn series(skill: Skill) -> Vec<(&'static str, fn(&Metrics) -> f64, [u8; 3])> {
@@ -26,21 +27,6 @@ fn series(skill: Skill) -> Vec<(&'static str, fn(&Metrics) -> f64, [u8; 3])> {
     }
 }
 
-fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: [u8; 3]) {
-    let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
-    for k in 0..=n {
-        let s = k as f64 / n as f64;
-        let x = (a.0 + s * (b.0 - a.0)).round() as i64;
-        let y = (a.1 + s * (b.1 - a.1)).round() as i64;
-        for (dx, dy) in [(0, 0), (1, 0), (0, 1)] {
-            let (px, py) = (x + dx, y + dy);
-            if px >= 0 && py >= 0 && (px as u32) < img.width() && (py as u32) < img.height() {
-                img.put_pixel(px as u32, py as u32, Rgb(c));
-            }
-        }
-    }
-}
-
 /// One panel per series, stacked, against environment steps.
 pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
     let s = series(skill);
@@ -54,17 +40,17 @@ pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
         let hi = values.iter().copied().fold(0.0f64, f64::max);
         let hi = if hi <= 1.0 { 1.0 } else { hi.ceil() };
         let axis = [90, 90, 90];
-        line(&mut img, (x0, y1), (x1, y1), axis);
-        line(&mut img, (x0, y0), (x0, y1), axis);
+        plot_line(&mut img, (x0, y1), (x1, y1), axis);
+        plot_line(&mut img, (x0, y0), (x0, y1), axis);
         for q in 0..=4 {
             let v = hi * q as f64 / 4.0;
             let y = y1 - (y1 - y0) * q as f64 / 4.0;
-            line(&mut img, (x0 - 5.0, y), (x0, y), axis);
+            plot_line(&mut img, (x0 - 5.0, y), (x0, y), axis);
             font::draw(&mut img, 8, y as i64 - 3, &format!("{v:.2}"), 1, axis);
         }
         for q in 0..=4 {
             let x = x0 + (x1 - x0) * q as f64 / 4.0;
-            line(&mut img, (x, y1), (x, y1 + 5.0), axis);
+            plot_line(&mut img, (x, y1), (x, y1 + 5.0), axis);
             let steps = max_x * q as f64 / 4.0;
             let text = if steps >= 1e6 {
                 format!("{:.1}M", steps / 1e6)
@@ -91,7 +77,7 @@ pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
         for pair in rows.windows(2) {
             let a = to_px(&pair[0], f(&pair[0]));
             let b = to_px(&pair[1], f(&pair[1]));
-            line(&mut img, a, b, *colour);
+            plot_line(&mut img, a, b, *colour);
         }
     }
     img

@@ -13,7 +13,7 @@ use crate::sim::{Action, Env};
 use crate::skills::{Outcome, Shared, SkillInput, SkillStep};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
-use export::Rng;
+use scene::rng::SplitMix64;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -56,7 +56,7 @@ pub struct PolicyRunner {
     state: Vec<f32>,
     prev_action: i64,
     first: bool,
-    rng: Rng,
+    rng: SplitMix64,
 }
 
 /// Nearest-neighbour resampling of a `w × h` image to `tw × th`.
@@ -80,7 +80,7 @@ impl PolicyRunner {
             state: vec![0.0; s],
             prev_action: 0,
             first: true,
-            rng: Rng::new(seed, &format!("policy-{episode}")),
+            rng: SplitMix64::keyed(seed, &format!("policy-{episode}")),
         }
     }
 

@@ -22,7 +22,7 @@ use crate::eval::Task;
 use crate::scene::SimScene;
 use crate::sensors::{Observation, SensorSuite};
 use crate::sim::{Action, Env, GoalField, SimConfig, SuccessRule};
-use export::Rng;
+use scene::rng::SplitMix64;
 use std::sync::Arc;
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -131,7 +131,7 @@ impl TaskData {
                         }
                     }
                 }
-                let mut rng = Rng::new(0, &format!("pointnav-goals-{}", scene.name));
+                let mut rng = SplitMix64::keyed(0, &format!("pointnav-goals-{}", scene.name));
                 for (level, cells) in scene_cells.iter().enumerate() {
                     if cells.is_empty() {
                         continue;
@@ -201,7 +201,7 @@ pub struct TaskEnv {
     pub params: TaskParams,
     pub config: Arc<SimConfig>,
     pub data: Arc<TaskData>,
-    pub rng: Rng,
+    pub rng: SplitMix64,
     pub env: Env,
     scene: usize,
     task: Option<usize>,
@@ -293,7 +293,7 @@ impl TaskEnv {
         params: TaskParams,
         config: Arc<SimConfig>,
         data: Arc<TaskData>,
-        mut rng: Rng,
+        mut rng: SplitMix64,
     ) -> Result<TaskEnv, String> {
         let (env, scene, task, goal) = sample(skill, &params, &config, &data, &mut rng, 0)?;
         let mut t = TaskEnv {
@@ -546,7 +546,7 @@ impl TaskEnv {
             params,
             config,
             data,
-            rng: Rng::from_state(s.rng),
+            rng: SplitMix64::from_state(s.rng),
             env,
             scene: s.scene,
             task: s.task,
@@ -569,7 +569,7 @@ fn sample(
     p: &TaskParams,
     config: &Arc<SimConfig>,
     data: &TaskData,
-    rng: &mut Rng,
+    rng: &mut SplitMix64,
     run_steps: u64,
 ) -> Result<Sampled, String> {
     let (min_geodesic, max_geodesic) = p.geodesic_range(run_steps);

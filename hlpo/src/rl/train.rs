@@ -21,7 +21,7 @@ use super::tasks::{self, EpisodeStats, TaskData, TaskEnv, TaskParams, TaskState}
 use crate::sim::Action;
 use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use export::Rng;
+use scene::rng::SplitMix64;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Barrier, Mutex};
@@ -119,7 +119,7 @@ impl Reduce for ProcessReduce<'_> {
 pub struct Worker {
     pub rank: usize,
     pub envs: Vec<TaskEnv>,
-    rng: Rng,
+    rng: SplitMix64,
     pub model: Policy,
     pub params: Vec<f32>,
     pub opt: AdamW,
@@ -210,12 +210,11 @@ impl Worker {
 
     /// FNV-1a over the parameters and optimiser state: replicas must agree.
     fn fingerprint(&self) -> u64 {
-        let params = self.params.iter().flat_map(|x| x.to_bits().to_le_bytes());
-        params
-            .chain(self.opt.to_bytes())
-            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-                (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-            })
+        let mut h = scene::hash::Fnv1a64::default();
+        for x in &self.params {
+            h.bytes(&x.to_bits().to_le_bytes());
+        }
+        h.bytes(&self.opt.to_bytes()).finish()
     }
 
     fn fill_inputs(&mut self, preset: &Preset) {
@@ -448,7 +447,7 @@ impl Worker {
 
 /// Draws from the softmax of `logits`; returns the action and its
 /// log-probability.
-pub fn sample_action(logits: &[f32], rng: &mut Rng) -> (Action, f32) {
+pub fn sample_action(logits: &[f32], rng: &mut SplitMix64) -> (Action, f32) {
     let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
     let exps: Vec<f64> = logits.iter().map(|&l| (l as f64 - m).exp()).collect();
     let z: f64 = exps.iter().sum();
@@ -667,7 +666,8 @@ impl Trainer {
         for rank in ranks {
             let mut envs = Vec::new();
             for i in 0..p.envs {
-                let rng = Rng::new(config.seed, &format!("{}-env-{rank}-{i}", p.skill.name()));
+                let rng =
+                    SplitMix64::keyed(config.seed, &format!("{}-env-{rank}-{i}", p.skill.name()));
                 envs.push(
                     TaskEnv::new(p.skill, config.task.clone(), sim.clone(), data.clone(), rng)
                         .map_err(TrainError::Setup)?,
@@ -676,7 +676,7 @@ impl Trainer {
             let mut w = Worker {
                 rank,
                 envs,
-                rng: Rng::new(config.seed, &format!("actions-{rank}")),
+                rng: SplitMix64::keyed(config.seed, &format!("actions-{rank}")),
                 model: model.clone(),
                 params: params.clone(),
                 opt: AdamW::new(params.len(), p.ppo.adam_eps, p.ppo.weight_decay),
@@ -922,7 +922,7 @@ impl Trainer {
                 .map_err(|e| file_err(&opt_path, e))?;
             w.params = saved.params.clone();
             w.model = flat::load(w.model.clone(), &saved.params);
-            w.rng = Rng::from_state(s.rng);
+            w.rng = SplitMix64::from_state(s.rng);
             w.envs = s
                 .envs
                 .iter()
@@ -1070,7 +1070,7 @@ fn write_outputs(t: &Trainer, out: &Path, throughput: &mut String) -> Result<(),
         write_atomic(&out.join("metrics.jsonl"), jsonl(&t.history).as_bytes())?;
         write_atomic(&out.join("metrics.csv"), csv(&t.history).as_bytes())?;
         let skill = t.config.preset.skill;
-        let png = landmarks::render::png_bytes(&super::curves::render(skill, &t.history));
+        let png = scene::draw::png_bytes(&super::curves::render(skill, &t.history));
         write_atomic(&out.join("curves.png"), &png)?;
         append_throughput(out, throughput)
     });

@@ -38,6 +38,51 @@ pub fn box_room(dir: &Path) -> PathBuf {
     folder
 }
 
+/// A house 12 m (x) × 4 m (z) × 2.5 m of three rooms in a row: A (x 0–4)
+/// with a toilet, B (x 4.1–8) with a chair, C (x 8.1–12) with the only bed.
+/// A and B are joined by a 1.5 m opening (z 1.25–2.75), B and C by a 0.9 m
+/// gap (z 1.55–2.45): Habitat's agent (0.36 m wide) passes both, the Husky
+/// (1.16 m) only the opening. Walls are 0.1 m thick and full height.
+pub fn two_gap_house(dir: &Path) -> PathBuf {
+    let folder = dir.join("house");
+    std::fs::create_dir_all(&folder).unwrap();
+    let mut m = scene::Mesh {
+        materials: vec![scene::Material {
+            name: "walls".into(),
+            base_color: [0.7, 0.7, 0.7, 1.0],
+            texture: None,
+        }],
+        ..Default::default()
+    };
+    add_box(&mut m, [0.0, 0.0, 0.0], [12.0, 2.5, 4.0], 0, true);
+    for (x, gap) in [(4.0, [1.25, 2.75]), (8.0, [1.55, 2.45])] {
+        add_box(&mut m, [x, 0.0, 0.0], [x + 0.1, 2.5, gap[0]], 0, false);
+        add_box(&mut m, [x, 0.0, gap[1]], [x + 0.1, 2.5, 4.0], 0, false);
+    }
+    let furniture = [
+        (1, "toilet", [1.0, 0.0, 1.7], [1.6, 0.8, 2.3]),
+        (2, "chair", [6.0, 0.0, 0.3], [6.5, 0.9, 0.8]),
+        (3, "bed", [10.0, 0.0, 1.5], [11.5, 0.6, 2.5]),
+    ];
+    let mut objects = Vec::new();
+    for (id, category, lo, hi) in furniture {
+        add_box(&mut m, lo, hi, 0, false);
+        let centre = [0, 1, 2].map(|k| ((lo[k] + hi[k]) / 2.0) as f64);
+        let half = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / 2.0) as f64);
+        objects.push(serde_json::json!({
+            "id": id, "category": category,
+            "obb": {"center": centre, "half_extents": half, "rotation_xyzw": [0.0, 0.0, 0.0, 1.0]},
+        }));
+    }
+    scene::glb::write_glb(&folder.join("house.glb"), &m).unwrap();
+    scene::output::write_json(
+        &folder.join("objects.json"),
+        &serde_json::json!({ "objects": objects }),
+    )
+    .unwrap();
+    folder
+}
+
 /// The six faces of an axis-aligned box, facing in (a room: the floor
 /// faces up) or out (furniture).
 fn add_box(m: &mut scene::Mesh, lo: [f32; 3], hi: [f32; 3], material: u32, inward: bool) {
@@ -88,7 +133,7 @@ pub fn virtual_dataset(dir: &Path, seeds: &[u64], per_scene: usize) -> PathBuf {
         std::fs::create_dir_all(&folder).unwrap();
         scene::glb::write_glb(&folder.join("mesh.glb"), &t.mesh).unwrap();
         scene::output::write_json(&folder.join("objects.json"), &t.objects).unwrap();
-        let input = export::read_scene(&folder).unwrap();
+        let input = export::read_scene(&folder, None).unwrap();
         let params = export::EpisodeParams {
             episodes_per_scene: per_scene,
             min_geodesic: 3.0,

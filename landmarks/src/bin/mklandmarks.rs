@@ -3,11 +3,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use landmarks::agent::Agent;
-use landmarks::auto::{self, AutoParams};
+use landmarks::agent::{Agent, BodyArgs};
+use landmarks::auto::{self, BodyChoice};
 use landmarks::file::{Landmarks, FILE_NAME};
+use landmarks::import;
 use landmarks::room_stats::RoomStats;
-use landmarks::{import, render};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,40 +23,35 @@ struct Cli {
     command: Command,
 }
 
-#[derive(clap::Args, Clone)]
-struct AgentArgs {
-    /// The robot's URDF (default: Habitat's ObjectNav agent).
-    #[arg(long)]
-    urdf: Option<PathBuf>,
-    /// Link whose origin is the camera (default: on top of the robot).
-    #[arg(long, requires = "urdf")]
-    camera_link: Option<String>,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Print the agent model a URDF (or the default) gives.
     Agent {
         #[command(flatten)]
-        agent: AgentArgs,
+        agent: BodyArgs,
         #[arg(long)]
         json: bool,
     },
     /// Navigability, rooms, centres and types; writes landmarks.json and
-    /// landmarks.png into the scene folder, keeping hand edits.
+    /// landmarks.png into the scene folder, keeping hand edits. The robot
+    /// body and grid are recorded there for every later stage; a rerun
+    /// keeps them unless --urdf, --default-agent or --cell chooses again.
     Auto {
         scene: PathBuf,
         #[command(flatten)]
-        agent: AgentArgs,
+        agent: BodyArgs,
+        /// Derive for Habitat's ObjectNav agent, replacing a recorded body.
+        #[arg(long, conflicts_with = "urdf")]
+        default_agent: bool,
         /// room_stats.json (from `roomstats`): types rooms by their objects.
         #[arg(long)]
         stats: Option<PathBuf>,
         /// Objects file (default: the folder's objects.json, if any).
         #[arg(long)]
         objects: Option<PathBuf>,
-        /// Grid cell in metres.
-        #[arg(long, default_value_t = 0.05)]
-        cell: f64,
+        /// Grid cell in metres (default: the recorded one, else 0.05).
+        #[arg(long)]
+        cell: Option<f64>,
         #[arg(long)]
         json: bool,
     },
@@ -110,7 +105,7 @@ enum Command {
         #[arg(long, default_value = "127.0.0.1")]
         bind: std::net::IpAddr,
         #[command(flatten)]
-        agent: AgentArgs,
+        agent: BodyArgs,
     },
     /// Rooms and objects from a Matterport3D ASCII .house file (1.1).
     ImportHouse {
@@ -155,11 +150,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn agent_of(a: &AgentArgs) -> Result<Agent> {
-    Ok(match &a.urdf {
-        Some(p) => Agent::from_urdf(p, a.camera_link.as_deref())?,
-        None => Agent::default(),
-    })
+fn agent_of(a: &BodyArgs) -> Result<Agent> {
+    Ok(a.given()?.unwrap_or_default())
 }
 
 fn print(json: bool, value: serde_json::Value, text: String) {
@@ -190,18 +182,26 @@ fn run(cli: Cli) -> Result<()> {
         Command::Auto {
             scene,
             agent,
+            default_agent,
             stats,
             objects,
             cell,
             json,
-        } => auto_command(
-            &scene,
-            &agent,
-            stats.as_deref(),
-            objects.as_deref(),
-            cell,
-            json,
-        ),
+        } => {
+            let body = match agent.given()? {
+                Some(b) => BodyChoice::Derive(b),
+                None if default_agent => BodyChoice::Derive(Agent::default()),
+                None => BodyChoice::Recorded,
+            };
+            auto_command(
+                &scene,
+                body,
+                stats.as_deref(),
+                objects.as_deref(),
+                cell,
+                json,
+            )
+        }
         Command::Set {
             scene,
             room,
@@ -263,27 +263,12 @@ fn landmarks_path(scene: &Path) -> PathBuf {
 
 fn auto_command(
     scene: &Path,
-    agent_args: &AgentArgs,
+    body: BodyChoice,
     stats: Option<&Path>,
     objects: Option<&Path>,
-    cell: f64,
+    cell: Option<f64>,
     json: bool,
 ) -> Result<()> {
-    if !(cell.is_finite() && (0.005..=0.5).contains(&cell)) {
-        bail!("--cell must be between 0.005 and 0.5 m, got {cell}");
-    }
-    let agent = agent_of(agent_args)?;
-    let mesh_path = auto::scene_mesh_path(scene)?;
-    let (mesh, _) =
-        ingest::read_mesh(&mesh_path).with_context(|| format!("{}", mesh_path.display()))?;
-    let objects_path = objects.map(Path::to_path_buf).or_else(|| {
-        let p = scene.join("objects.json");
-        p.exists().then_some(p)
-    });
-    let objs = match &objects_path {
-        Some(p) => auto::read_objects(p)?,
-        None => Vec::new(),
-    };
     let stats = match stats {
         Some(p) => {
             let bytes =
@@ -292,48 +277,23 @@ fn auto_command(
         }
         None => None,
     };
-    // Hand edits first: a broken landmarks.json must stop us, not vanish.
-    let path = landmarks_path(scene);
-    let _lock = scene::output::lock_folder_of(&path)
-        .with_context(|| format!("{}: cannot lock", scene.display()))?;
-    let mut marks = if path.exists() {
-        Landmarks::read(&path)?
-    } else {
-        Landmarks::default()
-    };
-    let params = AutoParams {
-        nav: landmarks::nav::NavParams {
+    let done = auto::auto_folder(
+        scene,
+        &auto::FolderOptions {
+            body,
             cell,
-            ..Default::default()
+            stats: stats.as_ref(),
+            objects,
+            tool: concat!("mklandmarks ", env!("CARGO_PKG_VERSION")),
         },
-        ..Default::default()
-    };
-    let result = auto::run(&mesh, &agent, &objs, stats.as_ref(), &params)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", mesh_path.display()))?;
-    let made_with = auto::made_with(
-        concat!("mklandmarks ", env!("CARGO_PKG_VERSION")),
-        &mesh_path,
-        objs.len(),
-        stats.is_some(),
-        &agent,
-        &params,
-    );
-    marks.merge_auto(result.rooms.clone(), result.levels.clone(), made_with);
-    marks
-        .write(&path)
-        .with_context(|| format!("{}", path.display()))?;
-    let png = scene.join("landmarks.png");
-    scene::output::write_atomic(
-        &png,
-        &render::png_bytes(&render::render(&result, &marks.rooms)),
-    )
-    .with_context(|| format!("{}", png.display()))?;
+    )?;
+    let marks = &done.marks;
     let summary = json!({
-        "landmarks": path,
-        "picture": png,
+        "landmarks": done.landmarks_path,
+        "picture": done.picture_path,
         "levels": marks.levels,
         "rooms": marks.rooms.iter().map(|r| json!({"id": r.id, "type": r.room_type, "center": r.center, "area_m2": r.area_m2, "source": r.source, "objects": r.objects.len()})).collect::<Vec<_>>(),
-        "objects": objs.len(),
+        "objects": done.objects,
     });
     let text = marks
         .rooms
@@ -349,7 +309,12 @@ fn auto_command(
     print(
         json,
         summary,
-        format!("{}\nwrote {} and {}", text, path.display(), png.display()),
+        format!(
+            "{}\nwrote {} and {}",
+            text,
+            done.landmarks_path.display(),
+            done.picture_path.display()
+        ),
     );
     Ok(())
 }
@@ -375,12 +340,8 @@ fn edit(scene: &Path, json: bool, f: impl FnOnce(&mut Landmarks) -> Result<Strin
     Ok(())
 }
 
-fn serve_command(scene: &Path, port: u16, bind: std::net::IpAddr, agent: &AgentArgs) -> Result<()> {
-    let agent = match agent.urdf {
-        Some(_) => Some(agent_of(agent)?),
-        None => None,
-    };
-    let editor = landmarks::serve::Editor::open(scene, agent)?;
+fn serve_command(scene: &Path, port: u16, bind: std::net::IpAddr, agent: &BodyArgs) -> Result<()> {
+    let editor = landmarks::serve::Editor::open(scene, agent.given()?)?;
     if !bind.is_loopback() {
         eprintln!("warning: listening on {bind}: anyone who can reach it can edit the landmarks");
     }

@@ -19,8 +19,7 @@
 use crate::agent::Agent;
 use crate::auto::{self, AutoParams, SceneObject};
 use crate::file::{self, EditError, Landmarks};
-use crate::nav::{NavGrid, NavParams};
-use crate::rooms::RoomParams;
+use crate::nav::NavGrid;
 use crate::vocab;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -141,19 +140,29 @@ pub enum ServeError {
 }
 
 /// Settings `auto` recorded in `made_with` (so centres snap to the grid the
-/// rooms were found on), else the defaults; `agent` overrides.
-fn recorded_settings(marks: Option<&Landmarks>, agent: Option<Agent>) -> (Agent, AutoParams) {
-    let made_with = marks.map(|m| &m.made_with).unwrap_or(&Value::Null);
-    let pick = |key: &str| made_with.get(key).cloned().unwrap_or(Value::Null);
-    let nav: NavParams = serde_json::from_value(pick("navigation")).unwrap_or_default();
-    let rooms: RoomParams = serde_json::from_value(pick("rooms")).unwrap_or_default();
-    let agent = agent.unwrap_or_else(|| serde_json::from_value(pick("agent")).unwrap_or_default());
-    (agent, AutoParams { nav, rooms })
+/// rooms were found on), else the defaults; a `given` body must be the
+/// recorded one.
+fn recorded_settings(
+    marks: Option<&Landmarks>,
+    path: &Path,
+    given: Option<Agent>,
+) -> Result<(Agent, AutoParams), ServeError> {
+    let (agent, nav) = auto::settled_body(marks.map(|m| (m, path)), given.as_ref())?;
+    let recorded = match marks {
+        Some(m) => m.recorded_settings().map_err(|message| ServeError::File {
+            path: path.to_owned(),
+            message,
+        })?,
+        None => None,
+    };
+    let rooms = recorded.map(|r| r.rooms).unwrap_or_default();
+    Ok((agent, AutoParams { nav, rooms }))
 }
 
 impl Editor {
     /// Load a scene folder: its mesh (for the navigable map), objects and
-    /// landmarks. `agent` replaces the one `landmarks.json` records.
+    /// landmarks. `agent`, when given, must be the body `landmarks.json`
+    /// records.
     pub fn open(folder: &Path, agent: Option<Agent>) -> Result<Editor, ServeError> {
         let path = folder.join(file::FILE_NAME);
         let existing = if path.exists() {
@@ -161,7 +170,7 @@ impl Editor {
         } else {
             None
         };
-        let (agent, params) = recorded_settings(existing.as_ref(), agent);
+        let (agent, params) = recorded_settings(existing.as_ref(), &path, agent)?;
         let mesh_path = auto::scene_mesh_path(folder)?;
         let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| ServeError::File {
             path: mesh_path.clone(),
@@ -602,7 +611,7 @@ pub fn map_png(nav: &NavGrid, level: usize) -> Vec<u8> {
             [255, 255, 255]
         })
     });
-    crate::render::png_bytes(&img)
+    scene::draw::png_bytes(&img)
 }
 
 fn header<'r>(request: &'r tiny_http::Request, name: &'static str) -> Option<&'r str> {

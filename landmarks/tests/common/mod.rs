@@ -36,7 +36,7 @@ pub fn truth_stats(seeds: std::ops::Range<u64>) -> RoomStats {
 /// truth rooms.
 pub fn truth_quality(seed: u64, rooms: usize, stats: &RoomStats) -> (Quality, AutoResult) {
     let t = scans::truth_scene(seed, rooms);
-    let objects = auto::parse_objects(t.objects.to_string().as_bytes()).unwrap();
+    let objects = scene::objects::parse(t.objects.to_string().as_bytes()).unwrap();
     let r = auto::run(
         &t.mesh,
         &Agent::default(),

@@ -66,7 +66,7 @@ fn run(cli: Cli) -> Result<()> {
     let csv = cli.out.with_extension("csv");
     scene::output::write_json(&cli.out, &stats::to_json(&collected))
         .with_context(|| format!("{}", cli.out.display()))?;
-    let bytes = landmarks::render::png_bytes(&stats::heat_map(&collected.stats));
+    let bytes = scene::draw::png_bytes(&stats::heat_map(&collected.stats));
     scene::output::write_atomic(&png, &bytes).with_context(|| format!("{}", png.display()))?;
     scene::output::write_atomic(&csv, stats::to_csv(&collected.stats).as_bytes())
         .with_context(|| format!("{}", csv.display()))?;
