@@ -34,13 +34,14 @@ pub enum EvalError {
     Record(#[from] crate::record::RecordError),
     /// The run's body is not the one the episodes were made for.
     #[error(transparent)]
-    Body(#[from] landmarks::agent::BodyMismatch),
-    #[error("{}: the episodes were made on a grid of {dataset} m cells, but scene `{scene_id}`'s landmarks.json now records {scene} m: make the episodes again", file.display())]
+    Body(#[from] Box<landmarks::agent::BodyMismatch>),
+    #[error("{}: the episodes were made on the grid {dataset}, but scene `{scene_id}`'s landmarks.json now records {scene}: make the episodes again", file.display())]
     GridMismatch {
         file: PathBuf,
         scene_id: String,
-        dataset: f64,
-        scene: f64,
+        /// The two grids' settings, as JSON.
+        dataset: String,
+        scene: String,
     },
 }
 
@@ -71,7 +72,7 @@ pub fn prepare(
 ) -> Result<Prepared, EvalError> {
     if let Some(r) = &ds.body {
         if !r.body.same_body(agent) {
-            return Err(landmarks::agent::BodyMismatch {
+            return Err(Box::new(landmarks::agent::BodyMismatch {
                 recorded_in: r.file.clone(),
                 what: "the episodes were made for the body",
                 recorded: r.body.clone(),
@@ -80,7 +81,7 @@ pub fn prepare(
                     "pass that body (--urdf {}), or make episodes for this one",
                     r.body.source
                 ),
-            }
+            })
             .into());
         }
     }
@@ -120,8 +121,8 @@ pub fn prepare(
                 return Err(EvalError::GridMismatch {
                     file: r.file.clone(),
                     scene_id: id.clone(),
-                    dataset: r.navigation.cell,
-                    scene: s.nav_params.cell,
+                    dataset: serde_json::to_string(&r.navigation).unwrap_or_default(),
+                    scene: serde_json::to_string(&s.nav_params).unwrap_or_default(),
                 });
             }
         }

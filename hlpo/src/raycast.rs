@@ -70,9 +70,9 @@ impl Aabb {
         }
     }
     fn grow(&mut self, p: [f32; 3]) {
-        for k in 0..3 {
-            self.min[k] = self.min[k].min(p[k]);
-            self.max[k] = self.max[k].max(p[k]);
+        for ((lo, hi), v) in self.min.iter_mut().zip(&mut self.max).zip(p) {
+            *lo = lo.min(v);
+            *hi = hi.max(v);
         }
     }
     fn join(&mut self, b: &Aabb) {
@@ -557,6 +557,8 @@ fn best_split(
     cb: &Aabb,
 ) -> Option<(usize, f32)> {
     let mut best: Option<(f32, usize, f32)> = None;
+    // `axis` indexes the bounds and every centre: a range reads clearest.
+    #[allow(clippy::needless_range_loop)]
     for axis in 0..3 {
         let lo = cb.min[axis];
         let extent = cb.max[axis] - lo;

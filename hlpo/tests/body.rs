@@ -1,7 +1,7 @@
 //! The robot body is chosen once: `mklandmarks auto --urdf husky.urdf`
 //! records it, `mkepisodes` makes episodes for it (no start or view point
 //! where only a gap narrower than the Husky leads), and `hlpo eval` with
-//! another body is refused, naming both.
+//! another body, or on a grid derived again since, is refused, naming both.
 
 mod common;
 
@@ -167,4 +167,27 @@ fn episodes_follow_the_recorded_body_and_eval_refuses_another() {
     );
     let (o, _) = eval(&["--urdf", HUSKY]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The scene's grid derived again (a 10 cm cell) after the episodes were
+    // made: they no longer fit it, and the evaluation says so.
+    auto::auto_folder(
+        &folder,
+        &FolderOptions {
+            body: BodyChoice::Recorded,
+            cell: Some(0.1),
+            stats: None,
+            objects: None,
+            tool: "test",
+        },
+    )
+    .unwrap();
+    let (o, _) = eval(&["--urdf", HUSKY]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && stderr.contains("\"cell\":0.05")
+            && stderr.contains("\"cell\":0.1")
+            && stderr.contains("make the episodes again"),
+        "{stderr}"
+    );
 }

@@ -20,7 +20,7 @@ pub enum SceneError {
     },
     /// A body given on the command line is not the one recorded.
     #[error(transparent)]
-    Body(crate::agent::BodyMismatch),
+    Body(Box<crate::agent::BodyMismatch>),
 }
 
 impl SceneError {
@@ -447,7 +447,7 @@ pub fn settled_body(
     match (recorded, given) {
         (None, given) => Ok((given.cloned().unwrap_or_default(), NavParams::default())),
         (Some(r), Some(g)) if !r.body.same_body(g) => {
-            Err(SceneError::Body(crate::agent::BodyMismatch {
+            Err(SceneError::Body(Box::new(crate::agent::BodyMismatch {
                 recorded_in: path.to_owned(),
                 what: "the landmarks were derived for the body",
                 recorded: r.body,
@@ -456,7 +456,7 @@ pub fn settled_body(
                     "give that body's URDF (mkepisodes and the annotation page read it from landmarks.json when --urdf is left out), or derive the landmarks again for this one (`mklandmarks auto {} --urdf …`)",
                     scene::output::folder_of(path).display()
                 ),
-            }))
+            })))
         }
         (Some(r), _) => Ok((r.body, r.nav)),
     }

@@ -74,11 +74,10 @@ impl NavParams {
             self.max_ceiling,
             self.max_floor_hole,
         ];
-        if !others.iter().all(|v| v.is_finite() && *v >= 0.0)
-            || !(self.wall_band[0].is_finite()
-                && self.wall_band[1].is_finite()
-                && self.wall_band[0] < self.wall_band[1])
-        {
+        let ordered_band = self.wall_band[0].is_finite()
+            && self.wall_band[1].is_finite()
+            && self.wall_band[0] < self.wall_band[1];
+        if !(ordered_band && others.iter().all(|v| v.is_finite() && *v >= 0.0)) {
             return Err("a level, ceiling, hole or wall-band setting is not a finite, ordered, non-negative number".into());
         }
         Ok(())
@@ -791,7 +790,7 @@ mod tests {
         let (w, h) = (23, 17);
         let src: Vec<bool> = (0..w * h).map(|i| (i * 7919) % 37 == 0).collect();
         let d = distance_transform(w, h, &src);
-        for i in 0..w * h {
+        for (i, &got) in d.iter().enumerate() {
             let best = (0..w * h)
                 .filter(|&j| src[j])
                 .map(|j| {
@@ -800,7 +799,7 @@ mod tests {
                     dx.hypot(dy)
                 })
                 .fold(f64::INFINITY, f64::min);
-            assert!((d[i] - best).abs() < 1e-9, "cell {i}: {} vs {best}", d[i]);
+            assert!((got - best).abs() < 1e-9, "cell {i}: {got} vs {best}");
         }
     }
 

@@ -47,12 +47,12 @@ pub fn render(result: &AutoResult, rooms: &[Room]) -> RgbImage {
         );
         let y0 = top + caption;
         let label = &result.labels[k];
-        for i in 0..nav.width * nav.height {
+        for (i, &room) in label.iter().enumerate().take(nav.width * nav.height) {
             let (cx, cz) = ((i % nav.width) as u32, (i / nav.width) as u32);
             let colour = if level.wall[i] {
                 [70, 70, 70]
-            } else if label[i] != u32::MAX {
-                let c = room_colour(label[i] as usize);
+            } else if room != u32::MAX {
+                let c = room_colour(room as usize);
                 if level.navigable[i] {
                     c.map(|v| (v as f32 * 0.78) as u8)
                 } else {

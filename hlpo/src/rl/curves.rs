@@ -8,8 +8,11 @@ use image::{Rgb, RgbImage};
 use scene::draw::plot_line;
 use scene::font;
 
-/// The metrics a skill's figure shows: (label, value, colour).
-fn series(skill: Skill) -> Vec<(&'static str, fn(&Metrics) -> f64, [u8; 3])> {
+/// One curve of a figure: (label, value, colour).
+type Series = (&'static str, fn(&Metrics) -> f64, [u8; 3]);
+
+/// The metrics a skill's figure shows.
+fn series(skill: Skill) -> Vec<Series> {
     match skill {
         Skill::PointNav | Skill::E2e => vec![
             ("SPL", |m| m.spl, [200, 40, 40]),

@@ -632,7 +632,7 @@ impl Trainer {
                 processes.size()
             )));
         }
-        if p.envs % p.ppo.minibatches.max(1) != 0 || p.envs < p.ppo.minibatches {
+        if !p.envs.is_multiple_of(p.ppo.minibatches.max(1)) || p.envs < p.ppo.minibatches {
             return Err(TrainError::Setup(format!(
                 "{} environments do not split into {} mini-batches",
                 p.envs, p.ppo.minibatches
