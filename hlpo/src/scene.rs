@@ -128,7 +128,7 @@ impl SimScene {
             .collect();
         let lm = folder.join(landmarks::file::FILE_NAME);
         let landmarks = if lm.exists() {
-            Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.to_string()))?)
+            Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.message()))?)
         } else {
             None
         };

@@ -373,7 +373,7 @@ pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, 
     let _lock = scene::output::lock_folder_of(&path)
         .map_err(|e| file_err(scene, format!("cannot lock: {e}")))?;
     let mut marks = if path.exists() {
-        Landmarks::read(&path).map_err(|e| file_err(&path, e.to_string()))?
+        Landmarks::read(&path).map_err(|e| file_err(&path, e.message()))?
     } else {
         Landmarks::default()
     };

@@ -104,6 +104,16 @@ pub struct RecordedSettings {
     pub rooms: RoomParams,
 }
 
+impl EditError {
+    /// The message without the file (for callers that name it).
+    pub fn message(&self) -> String {
+        match self {
+            EditError::File { message, .. } => message.clone(),
+            other => other.to_string(),
+        }
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum EditError {
     #[error("{path}: {message}")]
