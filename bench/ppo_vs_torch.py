@@ -4,9 +4,9 @@ network and loss in PyTorch, same shapes, same machine, same run.
 
     python3 bench/ppo_vs_torch.py [preset] [skill] [repeats]
 
-The PyTorch side mirrors hlpo::rl::nets (ResNet9 with GroupNorm, a masked
+The PyTorch side mirrors hlpo_rl::nets (ResNet9 with GroupNorm, a masked
 LSTM/GRU stepped over the 32-step sequence, actor and critic heads),
-hlpo::rl::ppo's loss (clipped surrogate, clipped value loss, entropy) and
+hlpo_rl::ppo's loss (clipped surrogate, clipped value loss, entropy) and
 the optimiser (global-norm clip 0.5, AdamW lr 2.5e-4). Both use 2 threads.
 Prints samples/s of each and the ratio ours / PyTorch (medians)."""
 
@@ -24,7 +24,7 @@ skill = sys.argv[2] if len(sys.argv) > 2 else "pointnav"
 repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 7
 torch.set_num_threads(2)
 
-# The presets (hlpo/src/rl/presets.rs), written out for the skills here.
+# The presets (hlpo-rl/src/presets.rs), written out for the skills here.
 PRESETS = {
     ("cpu-small", "pointnav"): dict(c=4, w=40, h=30, base=8, compress=16, visual=128, vec=3, hidden=128, layers=2, rnn="lstm", envs=8),
     ("cpu-small", "explore"): dict(c=4, w=40, h=30, base=8, compress=16, visual=128, vec=4, hidden=128, layers=2, rnn="gru", envs=8),
@@ -144,7 +144,7 @@ def torch_bench():
 
 
 out = subprocess.run(
-    ["cargo", "run", "--release", "-q", "-p", "hlpo", "--example", "ppo_update_bench", "--", preset, skill, str(repeats)],
+    ["cargo", "run", "--release", "-q", "-p", "hlpo-rl", "--example", "ppo_update_bench", "--", preset, skill, str(repeats)],
     check=True, capture_output=True, text=True,
 ).stdout
 print(out.strip())

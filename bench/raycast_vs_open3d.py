@@ -14,7 +14,7 @@ poses = sys.argv[2] if len(sys.argv) > 2 else "40"
 repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 5
 target = os.environ.get("CARGO_TARGET_DIR", "target")
 out = tempfile.mkdtemp()
-subprocess.run(["cargo", "build", "--release", "-q", "-p", "hlpo", "--example", "raycast_bench"], check=True)
+subprocess.run(["cargo", "build", "--release", "-q", "-p", "sim", "--example", "raycast_bench"], check=True)
 ours = json.loads(subprocess.run([f"{target}/release/examples/raycast_bench", glb, out, poses, str(repeats)],
                                  check=True, capture_output=True, text=True).stdout)
 pos = np.fromfile(f"{out}/mesh.bin", dtype=np.float32).reshape(-1, 3)

@@ -10,7 +10,7 @@
 //! byte-identical.
 
 use crate::{category_maps, round5, round5_all, Episode, Goal};
-use landmarks::agent::Agent;
+use landmarks::body::Body;
 use landmarks::file::Landmarks;
 use landmarks::nav::NavParams;
 use serde_json::{json, Value};
@@ -25,7 +25,7 @@ pub fn content(
     goals: &[Goal],
     episodes: &[Episode],
     marks: Option<&Landmarks>,
-    body: &Agent,
+    body: &Body,
     navigation: &NavParams,
 ) -> Value {
     let (task, mp3d) = category_maps();

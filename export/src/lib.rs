@@ -18,8 +18,9 @@
 
 pub mod figures;
 pub mod habitat;
+pub mod splits;
 
-use landmarks::agent::Agent;
+use landmarks::body::Body;
 use landmarks::file::Landmarks;
 use landmarks::nav::{self, NavGrid, NavParams};
 use parry3d::math::{Isometry, Point, Vector};
@@ -232,7 +233,7 @@ impl Caster {
 pub fn goals(
     nav: &NavGrid,
     mesh: &scene::Mesh,
-    agent: &Agent,
+    agent: &Body,
     objects: &[GoalObject],
     marks: Option<&Landmarks>,
 ) -> Vec<Goal> {
@@ -448,14 +449,14 @@ pub struct SceneInput {
     pub skipped: Skipped,
     pub landmarks: Option<Landmarks>,
     /// The robot body the episodes are for, and its grid's settings.
-    pub body: Agent,
+    pub body: Body,
     pub navigation: NavParams,
 }
 
 /// Reads a scene folder for `mkepisodes`. The body is the one landmarks.json
 /// records; `given` (a command line's `--urdf`) must agree with it, and is
 /// the body only where nothing is recorded.
-pub fn read_scene(folder: &Path, given: Option<&Agent>) -> Result<SceneInput, ExportError> {
+pub fn read_scene(folder: &Path, given: Option<&Body>) -> Result<SceneInput, ExportError> {
     let err = |path: &Path, message: String| ExportError::Scene {
         path: path.to_owned(),
         message,

@@ -41,7 +41,7 @@ fn main() -> anyhow::Result<()> {
     );
     scene::output::write_json(&out.join("room_stats.json"), &serde_json::to_value(&stats)?)?;
     // Held out: buildings 1…SCENES, 8 rooms each.
-    let agent = landmarks::agent::Agent::default();
+    let agent = landmarks::body::Body::default();
     let ds = out.join("ds");
     let mut total = 0;
     for seed in 1..=scenes {

@@ -5,8 +5,8 @@
 
 mod common;
 
-use landmarks::agent::Agent;
 use landmarks::auto::{self, BodyChoice, FolderOptions};
+use landmarks::body::Body;
 use std::path::Path;
 use std::process::Command;
 
@@ -64,7 +64,7 @@ fn starts_and_view_points(content: &serde_json::Value) -> (Vec<f64>, Vec<f64>) {
 #[test]
 fn episodes_follow_the_recorded_body_and_eval_refuses_another() {
     let dir = tempfile::tempdir().unwrap();
-    let husky = Agent::from_urdf(Path::new(HUSKY), None).unwrap();
+    let husky = Body::from_urdf(Path::new(HUSKY), None).unwrap();
     assert!(husky.radius > 0.45 && 2.0 * husky.radius < 1.5, "{husky:?}");
 
     // Control: for Habitat's agent the 0.9 m gap is open, so room C holds
@@ -73,7 +73,7 @@ fn episodes_follow_the_recorded_body_and_eval_refuses_another() {
     let folder = common::two_gap_house(open.path());
     derive(&folder, BodyChoice::Recorded);
     let input = export::read_scene(&folder, None).unwrap();
-    assert_eq!(input.body, Agent::default());
+    assert_eq!(input.body, Body::default());
     let (content, _) = export::scene_content(&input, &episode_params()).unwrap();
     let (starts, views) = starts_and_view_points(&content);
     assert!(
@@ -108,12 +108,12 @@ fn episodes_follow_the_recorded_body_and_eval_refuses_another() {
         .keys()
         .all(|k| !k.ends_with("_bed")));
     // The episode file records the body and the grid.
-    let body: Agent = serde_json::from_value(content["body"].clone()).unwrap();
+    let body: Body = serde_json::from_value(content["body"].clone()).unwrap();
     assert!(body.same_body(&husky));
     assert_eq!(content["navigation"]["cell"], 0.05);
 
     // mkepisodes with another body: refused, naming both.
-    let e = match export::read_scene(&folder, Some(&Agent::default())) {
+    let e = match export::read_scene(&folder, Some(&Body::default())) {
         Err(e) => e.to_string(),
         Ok(_) => panic!("a body other than the recorded one was accepted"),
     };

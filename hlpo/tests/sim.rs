@@ -7,10 +7,10 @@
 mod common;
 
 use export::yaw_rotation;
-use hlpo::dataset::{Episode, GoalObject};
-use hlpo::scene::SimScene;
-use hlpo::sensors::{CameraSpec, DepthSpec, SensorSuite};
-use hlpo::sim::{Action, Env, GoalField, SimConfig};
+use sim::dataset::{Episode, GoalObject};
+use sim::env::{Action, Env, GoalField, SimConfig};
+use sim::sensors::{CameraSpec, DepthSpec, SensorSuite};
+use sim::world::SimScene;
 use std::f64::consts::FRAC_PI_2;
 use std::path::Path;
 use std::process::Command;
@@ -176,7 +176,7 @@ fn the_oracle_walks_straight_to_the_goal() {
         -FRAC_PI_2,
         SimConfig::default(),
     );
-    let mut agent = hlpo::agents::make("oracle", 0, "0", &Default::default()).unwrap();
+    let mut agent = agents::registry::make("oracle", 0, "0", &Default::default()).unwrap();
     while !env.done {
         let o = env.observe();
         let a = agent.act(&env, &o);
@@ -239,7 +239,7 @@ fn oracle_and_random_on_virtual_buildings() {
     assert!(random["success"].as_f64().unwrap() <= 0.05, "{random}");
     assert!(oracle["per_category"].as_object().unwrap().len() >= 5);
     // d0 at reset agrees with the geodesic distance mkepisodes recorded.
-    let ds_reader = hlpo::dataset::Dataset::read(&ds, "val").unwrap();
+    let ds_reader = sim::dataset::Dataset::read(&ds, "val").unwrap();
     let rows: Vec<serde_json::Value> = std::fs::read_to_string(out1.join("episodes_oracle.jsonl"))
         .unwrap()
         .lines()
@@ -318,7 +318,7 @@ fn recordings_are_mcap_with_every_topic_and_reproducible() {
         if f.to_string_lossy().ends_with(".mcap") {
             assert_eq!(&bytes[..8], b"\x89MCAP0\r\n");
             let text = String::from_utf8_lossy(&bytes);
-            for (topic, schema) in hlpo::record::TOPICS {
+            for (topic, schema) in sim::record::TOPICS {
                 assert!(
                     text.contains(topic) && text.contains(schema),
                     "{topic} missing"
@@ -410,7 +410,7 @@ fn bad_datasets_give_errors_or_counted_skips() {
         hm3d.join("val_mini/content/TEEsavR23oF.json.gz"),
     )
     .unwrap();
-    let d = hlpo::dataset::Dataset::read(&hm3d, "val_mini").unwrap();
+    let d = sim::dataset::Dataset::read(&hm3d, "val_mini").unwrap();
     assert_eq!(d.episodes.len(), 15);
     assert!(
         d.goals
@@ -442,7 +442,7 @@ fn bad_datasets_give_errors_or_counted_skips() {
 
 #[test]
 fn the_agent_map_sees_the_wall_ahead_and_the_floor_before_it() {
-    use hlpo::mapping::{AgentMap, MapPose, FREE, OBSTACLE};
+    use agents::mapping::{AgentMap, MapPose, FREE, OBSTACLE};
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
         sensors: SensorSuite::objectnav(128, 96, 0.88),
@@ -461,12 +461,12 @@ fn the_agent_map_sees_the_wall_ahead_and_the_floor_before_it() {
     assert_eq!(at(0.0, 1.0), FREE);
     assert_eq!(at(0.3, 1.5), FREE);
     // Nothing is known behind the wall.
-    assert_eq!(at(0.0, 2.5), hlpo::mapping::UNKNOWN);
+    assert_eq!(at(0.0, 2.5), agents::mapping::UNKNOWN);
 }
 
 #[test]
 fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
-    use hlpo::noise::{frame_rng, SemanticNoise};
+    use sim::noise::{frame_rng, SemanticNoise};
     let dir = tempfile::tempdir().unwrap();
     let folder = common::box_room(dir.path());
     let scene = SimScene::load(&folder, &Default::default()).unwrap();
@@ -541,8 +541,8 @@ fn the_noise_model_misses_erodes_and_invents_by_its_rates() {
 fn hlpo_agents_see_the_goal_and_stop_beside_it() {
     let dir = tempfile::tempdir().unwrap();
     let config = SimConfig {
-        sensors: hlpo::hlpo_agent::Hlpo::new(
-            hlpo::hlpo_agent::Variant::Plan,
+        sensors: agents::controller::Hlpo::new(
+            agents::controller::Variant::Plan,
             None,
             Default::default(),
         )
@@ -552,7 +552,7 @@ fn hlpo_agents_see_the_goal_and_stop_beside_it() {
     // Facing away from the bed (−X) at x = 5: the look-around finds it.
     for name in ["hlpo-plan", "planning"] {
         let mut env = room_env(dir.path(), [5.0, 0.0, 2.0], FRAC_PI_2, config.clone());
-        let mut agent = hlpo::agents::make(name, 0, "0", &Default::default()).unwrap();
+        let mut agent = agents::registry::make(name, 0, "0", &Default::default()).unwrap();
         let mut log = Vec::new();
         while !env.done {
             let o = env.observe();

@@ -4,17 +4,17 @@
 
 mod common;
 
-use hlpo::rl::presets::{self, Skill};
-use hlpo::rl::tasks::{TaskData, TaskEnv, TaskParams, TaskState};
-use hlpo::rl::train::{self, RunOptions, TrainConfig, Trainer};
-use hlpo::scene::SimScene;
-use hlpo::sim::Action;
+use hlpo_rl::presets::{self, Skill};
+use hlpo_rl::tasks::{TaskData, TaskEnv, TaskParams, TaskState};
+use hlpo_rl::train::{self, RunOptions, TrainConfig, Trainer};
+use sim::env::Action;
+use sim::world::SimScene;
 use std::path::Path;
 use std::sync::Arc;
 
 fn box_data(dir: &Path) -> Arc<TaskData> {
     let folder = common::box_room(dir);
-    let scene = SimScene::load(&folder, &landmarks::agent::Agent::default()).unwrap();
+    let scene = SimScene::load(&folder, &landmarks::body::Body::default()).unwrap();
     Arc::new(TaskData::new(vec![Arc::new(scene)], Vec::new(), 4))
 }
 
@@ -52,7 +52,7 @@ fn env_for(data: &Arc<TaskData>, skill: Skill, s: &TaskState) -> TaskEnv {
     let p = small(skill);
     let params = TaskParams::for_skill(skill);
     let cam = data.scenes[0].agent.camera_height;
-    let sim = Arc::new(hlpo::rl::tasks::sim_config(&p, &params, cam));
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, cam));
     TaskEnv::restore(skill, params, sim, data.clone(), s).unwrap()
 }
 
@@ -130,15 +130,11 @@ fn explore_reward_is_new_navigable_area_seen_minus_slack() {
 fn goal_reacher_starts_see_their_goal_within_three_metres() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
-    let agent = landmarks::agent::Agent::default();
+    let agent = landmarks::body::Body::default();
     let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::Reacher).unwrap());
     let p = small(Skill::Reacher);
     let params = TaskParams::for_skill(Skill::Reacher);
-    let sim = Arc::new(hlpo::rl::tasks::sim_config(
-        &p,
-        &params,
-        agent.camera_height,
-    ));
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
     for k in 0..10 {
         let env = TaskEnv::new(
             Skill::Reacher,
@@ -177,7 +173,7 @@ fn pointnav_data(dir: &Path) -> Arc<TaskData> {
             &ds,
             "val",
             dir,
-            &landmarks::agent::Agent::default(),
+            &landmarks::body::Body::default(),
             Skill::PointNav,
         )
         .unwrap(),
@@ -204,8 +200,8 @@ fn dd_ppo_workers_keep_identical_parameters() {
     assert_eq!(a.params, b.params, "replicas diverged");
     assert_eq!(a.opt, b.opt);
     // The model each worker runs is its parameter vector.
-    assert_eq!(hlpo::rl::flat::params(&a.model), a.params);
-    assert_eq!(hlpo::rl::flat::params(&b.model), b.params);
+    assert_eq!(hlpo_rl::flat::params(&a.model), a.params);
+    assert_eq!(hlpo_rl::flat::params(&b.model), b.params);
     // Their environments differ (their own seeds), so without the
     // all-reduce the replicas would not agree.
     assert_ne!(a.envs[0].state(), b.envs[0].state());
@@ -342,14 +338,14 @@ fn the_cli_names_unknown_skills_presets_and_devices() {
     let bin = env!("CARGO_BIN_EXE_hlpo");
     let dir = tempfile::tempdir().unwrap();
     for (args, want) in [
-        (vec!["train", "fly"], "unknown skill"),
+        (vec!["train", "fly"], "invalid value 'fly' for '<SKILL>'"),
         (
             vec!["train", "pointnav", "--preset", "huge"],
-            "unknown preset",
+            "invalid value 'huge' for '--preset <PRESET>'",
         ),
         (
             vec!["train", "pointnav", "--device", "tpu"],
-            "neither cpu nor cuda",
+            "invalid value 'tpu' for '--device <DEVICE>'",
         ),
     ] {
         let mut cmd = std::process::Command::new(bin);

@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release -p landmarks --example landmarks_quality -- [SCENE TRUTH]`
 
-use landmarks::agent::Agent;
 use landmarks::auto::{self, AutoParams};
+use landmarks::body::Body;
 use landmarks::quality::{evaluate, truth_rooms, Quality};
 use landmarks::room_stats::RoomStats;
 use std::path::Path;
@@ -50,12 +50,11 @@ fn main() {
     );
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let [scene, truth] = args.as_slice() {
-        let mesh_path = auto::scene_mesh_path(Path::new(scene)).unwrap();
-        let (mesh, _) = ingest::read_mesh(&mesh_path).unwrap();
-        let objects = auto::read_objects(&Path::new(scene).join("objects.json")).unwrap();
+        let auto::SceneInputs { mesh, objects, .. } =
+            auto::read_inputs(Path::new(scene), None).unwrap();
         let r = auto::run(
             &mesh,
-            &Agent::default(),
+            &Body::default(),
             &objects,
             Some(&stats),
             &AutoParams::default(),

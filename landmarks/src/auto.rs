@@ -1,7 +1,7 @@
 //! From a scene folder to automatic landmarks: navigability, rooms per
 //! level, a navigable centre per room, types from the objects inside.
 
-use crate::agent::Agent;
+use crate::body::Body;
 use crate::file::{Landmarks, LevelInfo, Room, Source};
 use crate::nav::{self, NavGrid, NavParams};
 use crate::room_stats::RoomStats;
@@ -20,7 +20,7 @@ pub enum SceneError {
     },
     /// A body given on the command line is not the one recorded.
     #[error(transparent)]
-    Body(Box<crate::agent::BodyMismatch>),
+    Body(Box<crate::body::BodyMismatch>),
 }
 
 impl SceneError {
@@ -90,6 +90,37 @@ pub fn read_objects(path: &Path) -> Result<Vec<SceneObject>, SceneError> {
     })
 }
 
+/// What `auto` runs on in a scene folder: its mesh (path and triangles)
+/// and its objects (`objects`, else the folder's objects.json if there is
+/// one). `mklandmarks auto`, the annotation page and the quality example
+/// all open a folder through this.
+pub struct SceneInputs {
+    pub mesh_path: PathBuf,
+    pub mesh: scene::Mesh,
+    pub objects: Vec<SceneObject>,
+}
+
+pub fn read_inputs(scene: &Path, objects: Option<&Path>) -> Result<SceneInputs, SceneError> {
+    let mesh_path = scene_mesh_path(scene)?;
+    let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| SceneError::File {
+        path: mesh_path.clone(),
+        message: e.to_string(),
+    })?;
+    let objects_path = objects.map(Path::to_path_buf).or_else(|| {
+        let p = scene.join("objects.json");
+        p.exists().then_some(p)
+    });
+    let objects = match &objects_path {
+        Some(p) => read_objects(p)?,
+        None => Vec::new(),
+    };
+    Ok(SceneInputs {
+        mesh_path,
+        mesh,
+        objects,
+    })
+}
+
 #[derive(Default)]
 pub struct AutoParams {
     pub nav: NavParams,
@@ -132,7 +163,7 @@ fn nearest_label(nav: &NavGrid, label: &[u32], cell: usize, reach: usize) -> Opt
 
 pub fn run(
     mesh: &scene::Mesh,
-    agent: &Agent,
+    agent: &Body,
     objects: &[SceneObject],
     stats: Option<&RoomStats>,
     params: &AutoParams,
@@ -293,7 +324,7 @@ pub fn made_with(
     mesh_path: &Path,
     objects: usize,
     stats: bool,
-    agent: &Agent,
+    agent: &Body,
     params: &AutoParams,
 ) -> serde_json::Value {
     serde_json::json!({
@@ -313,7 +344,7 @@ pub enum BodyChoice {
     /// The body (and grid) landmarks.json records, else Habitat's agent.
     Recorded,
     /// This body, replacing a recorded one (`--urdf`, `--default-agent`).
-    Derive(Agent),
+    Derive(Body),
 }
 
 pub struct FolderOptions<'a> {
@@ -357,17 +388,11 @@ pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, 
             ));
         }
     }
-    let mesh_path = scene_mesh_path(scene)?;
-    let (mesh, _) =
-        ingest::read_mesh(&mesh_path).map_err(|e| file_err(&mesh_path, e.to_string()))?;
-    let objects_path = opts.objects.map(Path::to_path_buf).or_else(|| {
-        let p = scene.join("objects.json");
-        p.exists().then_some(p)
-    });
-    let objects = match &objects_path {
-        Some(p) => read_objects(p)?,
-        None => Vec::new(),
-    };
+    let SceneInputs {
+        mesh_path,
+        mesh,
+        objects,
+    } = read_inputs(scene, opts.objects)?;
     // Hand edits first: a broken landmarks.json must stop us, not vanish.
     let path = scene.join(crate::file::FILE_NAME);
     let _lock = scene::output::lock_folder_of(&path)
@@ -393,7 +418,7 @@ pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, 
                 rooms: r.rooms,
             },
         ),
-        (BodyChoice::Recorded, None) => (Agent::default(), AutoParams::default()),
+        (BodyChoice::Recorded, None) => (Body::default(), AutoParams::default()),
     };
     if let Some(cell) = opts.cell {
         params.nav.cell = cell;
@@ -415,7 +440,11 @@ pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, 
     let png = scene.join("landmarks.png");
     scene::output::write_atomic(
         &png,
-        &scene::draw::png_bytes(&crate::render::render(&result, &marks.rooms)),
+        &scene::draw::png_bytes(&crate::render::render(
+            &result.nav,
+            &result.labels,
+            &marks.rooms,
+        )),
     )
     .map_err(|e| file_err(&png, format!("cannot write: {e}")))?;
     Ok(FolderOutcome {
@@ -433,8 +462,8 @@ pub fn auto_folder(scene: &Path, opts: &FolderOptions) -> Result<FolderOutcome, 
 /// an error naming both.
 pub fn settled_body(
     landmarks: Option<(&Landmarks, &Path)>,
-    given: Option<&Agent>,
-) -> Result<(Agent, NavParams), SceneError> {
+    given: Option<&Body>,
+) -> Result<(Body, NavParams), SceneError> {
     let Some((marks, path)) = landmarks else {
         return Ok((given.cloned().unwrap_or_default(), NavParams::default()));
     };
@@ -447,7 +476,7 @@ pub fn settled_body(
     match (recorded, given) {
         (None, given) => Ok((given.cloned().unwrap_or_default(), NavParams::default())),
         (Some(r), Some(g)) if !r.body.same_body(g) => {
-            Err(SceneError::Body(Box::new(crate::agent::BodyMismatch {
+            Err(SceneError::Body(Box::new(crate::body::BodyMismatch {
                 recorded_in: path.to_owned(),
                 what: "the landmarks were derived for the body",
                 recorded: r.body,

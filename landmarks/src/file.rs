@@ -9,7 +9,7 @@
 //! automatic room found again (its polygon holds the old one's centre);
 //! other new rooms take the smallest id neither used nor removed.
 
-use crate::agent::Agent;
+use crate::body::Body;
 use crate::nav::NavParams;
 use crate::rooms::RoomParams;
 use crate::vocab;
@@ -99,7 +99,7 @@ impl Default for Landmarks {
 /// later stage reads them from here instead of choosing again.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordedSettings {
-    pub body: Agent,
+    pub body: Body,
     pub nav: NavParams,
     pub rooms: RoomParams,
 }
@@ -183,7 +183,7 @@ impl Landmarks {
                 )
             }
         };
-        let body: Agent = serde_json::from_value(agent.clone())
+        let body: Body = serde_json::from_value(agent.clone())
             .map_err(|e| format!("`made_with.agent` is not a robot body: {e}"))?;
         body.check()
             .map_err(|e| format!("`made_with.agent`: {e}"))?;

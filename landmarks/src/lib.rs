@@ -1,8 +1,8 @@
 //! Landmarks: the agent model, navigability, geodesics and rooms of a scene
 //! folder (bin `mklandmarks`, issue 5).
 
-pub mod agent;
 pub mod auto;
+pub mod body;
 pub mod file;
 pub mod fmm;
 pub mod import;

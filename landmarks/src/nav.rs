@@ -18,7 +18,7 @@
 //! needed here; it also sees walls of zero plan area (a ray grid would slip
 //! between them).
 
-use crate::agent::Agent;
+use crate::body::Body;
 use rayon::prelude::*;
 use scene::Mesh;
 
@@ -334,7 +334,7 @@ fn triangle_pieces(
 /// heights.
 fn column_floors(
     pieces: &[Piece],
-    agent: &Agent,
+    agent: &Body,
     max_ceiling: f32,
 ) -> (Vec<f32>, Vec<bool>, Vec<f32>) {
     let climb = agent.max_climb as f32;
@@ -385,7 +385,7 @@ fn fill_floor_holes(
     width: usize,
     height: usize,
     level: f64,
-    agent: &Agent,
+    agent: &Body,
     params: &NavParams,
 ) -> (Vec<f32>, Vec<bool>, Vec<bool>) {
     let n = width * height;
@@ -579,7 +579,7 @@ pub fn components(
 }
 
 /// Navigability of `mesh` (scene frame) for `agent`.
-pub fn build(mesh: &Mesh, agent: &Agent, params: &NavParams) -> Result<NavGrid, NavError> {
+pub fn build(mesh: &Mesh, agent: &Body, params: &NavParams) -> Result<NavGrid, NavError> {
     if mesh.triangles.is_empty() {
         return Err(NavError::Empty);
     }
@@ -832,7 +832,7 @@ mod tests {
         quad([1., 0.5, 1.], [1., 0.5, 2.], [2., 0.5, 2.], [2., 0.5, 1.]);
         // A ceiling (facing down): floors need one to make a level.
         quad([0., 2.5, 0.], [4., 2.5, 0.], [4., 2.5, 3.], [0., 2.5, 3.]);
-        let agent = Agent::default();
+        let agent = Body::default();
         let params = NavParams {
             min_level_area: 2.0,
             ..Default::default()

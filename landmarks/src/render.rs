@@ -1,8 +1,8 @@
 //! `landmarks.png`: a top-down map per level with the navigable area, the
 //! rooms in colours, walls, and each landmark's centre, id and type.
 
-use crate::auto::AutoResult;
 use crate::file::Room;
+use crate::nav::NavGrid;
 use image::{Rgb, RgbImage};
 use scene::font;
 
@@ -27,10 +27,10 @@ fn room_colour(k: usize) -> [u8; 3] {
     [r, g, b].map(|u| ((u + m) * 255.0).round() as u8)
 }
 
-/// The picture: levels stacked top to bottom. North (−z) is up, x right,
-/// as seen from above.
-pub fn render(result: &AutoResult, rooms: &[Room]) -> RgbImage {
-    let nav = &result.nav;
+/// The picture of the grid `nav` with each level's room labels (`labels`:
+/// per level, a room index per cell, `u32::MAX` outside): levels stacked
+/// top to bottom. North (−z) is up, x right, as seen from above.
+pub fn render(nav: &NavGrid, labels: &[Vec<u32>], rooms: &[Room]) -> RgbImage {
     let (w, h) = (nav.width as u32 * SCALE, nav.height as u32 * SCALE);
     let caption = font::HEIGHT * 2 + 10;
     let levels = nav.levels.len().max(1) as u32;
@@ -46,7 +46,7 @@ pub fn render(result: &AutoResult, rooms: &[Room]) -> RgbImage {
             [0, 0, 0],
         );
         let y0 = top + caption;
-        let label = &result.labels[k];
+        let label = &labels[k];
         for (i, &room) in label.iter().enumerate().take(nav.width * nav.height) {
             let (cx, cz) = ((i % nav.width) as u32, (i / nav.width) as u32);
             let colour = if level.wall[i] {

@@ -4,8 +4,8 @@
 
 mod common;
 
-use landmarks::agent::Agent;
 use landmarks::auto::{self, AutoParams};
+use landmarks::body::Body;
 use landmarks::file::{Landmarks, Source};
 use std::process::Command;
 
@@ -61,7 +61,7 @@ fn stacked_storeys_are_two_levels() {
         .extend(t.mesh.triangles.iter().map(|tr| tr.map(|i| i + n)));
     mesh.triangle_material
         .extend(t.mesh.triangle_material.clone());
-    let r = auto::run(&mesh, &Agent::default(), &[], None, &AutoParams::default()).unwrap();
+    let r = auto::run(&mesh, &Body::default(), &[], None, &AutoParams::default()).unwrap();
     let heights: Vec<f64> = r.levels.iter().map(|l| l.height).collect();
     assert_eq!(heights, vec![0.0, 3.0]);
     let per_level = |l: usize| r.rooms.iter().filter(|x| x.level == l).count();

@@ -7,7 +7,7 @@
 
 mod common;
 
-use landmarks::agent::Agent;
+use landmarks::body::Body;
 use landmarks::file::{Landmarks, Source};
 use landmarks::serve::{handle, own_hosts, Editor, Reply, Request};
 use serde_json::{json, Value};
@@ -252,7 +252,7 @@ fn centres_snap_to_the_nearest_navigable_cell() {
     let (mesh, _) = ingest::read_mesh(scene.join("mesh.glb")).unwrap();
     let nav = landmarks::nav::build(
         &mesh,
-        &Agent::default(),
+        &Body::default(),
         &landmarks::nav::NavParams::default(),
     )
     .unwrap();

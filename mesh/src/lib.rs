@@ -10,6 +10,7 @@ pub mod clean;
 pub mod cleanup;
 pub mod cloud;
 pub mod grid_hash;
+pub mod inspect;
 pub mod level;
 pub mod neighbours;
 pub mod normals;

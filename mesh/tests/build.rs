@@ -175,7 +175,7 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
     let objects = landmarks::auto::read_objects(&d.path().join("truth/objects.json")).unwrap();
     let marks = landmarks::auto::run(
         &ours,
-        &landmarks::agent::Agent::default(),
+        &landmarks::body::Body::default(),
         &objects,
         None,
         &Default::default(),

@@ -36,72 +36,9 @@ struct Cli {
     /// `mklandmarks auto --urdf …`); a --urdf here must be that body, and
     /// is used only for scenes that record none.
     #[command(flatten)]
-    body: landmarks::agent::BodyArgs,
+    body: landmarks::body::BodyArgs,
     #[arg(long)]
     json: bool,
-}
-
-fn parse_splits(s: &str) -> Result<Vec<(String, f64)>> {
-    let mut out = Vec::new();
-    for part in s.split(',') {
-        let (name, share) = part
-            .split_once('=')
-            .with_context(|| format!("--splits: `{part}` is not name=share"))?;
-        let share: f64 = share
-            .trim()
-            .parse()
-            .with_context(|| format!("--splits: `{share}` is not a number"))?;
-        if !(share.is_finite() && share >= 0.0) || name.trim().is_empty() || name.contains('/') {
-            bail!("--splits: `{part}` needs a plain name and a share ≥ 0");
-        }
-        out.push((name.trim().to_string(), share));
-    }
-    let total: f64 = out.iter().map(|s| s.1).sum();
-    if total <= 0.0 {
-        bail!("--splits: the shares add up to nothing");
-    }
-    Ok(out)
-}
-
-/// Scenes to splits: a seeded shuffle, then consecutive runs in proportion
-/// (largest remainders), every split with a positive share getting a scene
-/// while there are enough.
-fn assign(n: usize, splits: &[(String, f64)], seed: u64) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let mut rng = scene::rng::SplitMix64::keyed(seed, "splits");
-    for i in (1..n).rev() {
-        order.swap(i, rng.below(i + 1));
-    }
-    let total: f64 = splits.iter().map(|s| s.1).sum();
-    let exact: Vec<f64> = splits.iter().map(|s| s.1 / total * n as f64).collect();
-    let mut counts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
-    let mut rest = n - counts.iter().sum::<usize>();
-    let mut by_remainder: Vec<usize> = (0..splits.len()).collect();
-    by_remainder.sort_by(|&a, &b| {
-        (exact[b] - exact[b].floor())
-            .total_cmp(&(exact[a] - exact[a].floor()))
-            .then(a.cmp(&b))
-    });
-    for &k in by_remainder.iter().cycle().take(splits.len() * 2) {
-        if rest == 0 {
-            break;
-        }
-        if splits[k].1 > 0.0 && (counts[k] == 0 || exact[k] > counts[k] as f64) {
-            counts[k] += 1;
-            rest -= 1;
-        }
-    }
-    let mut split_of = vec![0; n];
-    let mut at = 0;
-    for (k, &c) in counts.iter().enumerate() {
-        for _ in 0..c {
-            if at < n {
-                split_of[order[at]] = k;
-                at += 1;
-            }
-        }
-    }
-    split_of
 }
 
 fn main() -> ExitCode {
@@ -115,7 +52,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let splits = parse_splits(&cli.splits)?;
+    let splits = export::splits::parse(&cli.splits).map_err(anyhow::Error::msg)?;
     if !(cli.min_geodesic.is_finite()
         && cli.max_geodesic.is_finite()
         && cli.min_geodesic >= 0.0
@@ -134,7 +71,7 @@ fn run(cli: Cli) -> Result<()> {
         seed: cli.seed,
     };
     let given = cli.body.given()?;
-    let split_of = assign(cli.scenes.len(), &splits, cli.seed);
+    let split_of = export::splits::assign(cli.scenes.len(), &splits, cli.seed);
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::new(cli.scenes.len() as u64)
     } else {
@@ -148,7 +85,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut reports = Vec::new();
     let mut names = std::collections::BTreeSet::new();
     // One body per dataset: the evaluator checks episodes against one.
-    let mut first_body: Option<(PathBuf, landmarks::agent::Agent)> = None;
+    let mut first_body: Option<(PathBuf, landmarks::body::Body)> = None;
     for (k, folder) in cli.scenes.iter().enumerate() {
         let input = export::read_scene(folder, given.as_ref())?;
         match &first_body {

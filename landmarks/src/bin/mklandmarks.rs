@@ -3,8 +3,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use landmarks::agent::{Agent, BodyArgs};
 use landmarks::auto::{self, BodyChoice};
+use landmarks::body::{Body, BodyArgs};
 use landmarks::file::{Landmarks, FILE_NAME};
 use landmarks::import;
 use landmarks::room_stats::RoomStats;
@@ -150,7 +150,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn agent_of(a: &BodyArgs) -> Result<Agent> {
+fn agent_of(a: &BodyArgs) -> Result<Body> {
     Ok(a.given()?.unwrap_or_default())
 }
 
@@ -190,7 +190,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let body = match agent.given()? {
                 Some(b) => BodyChoice::Derive(b),
-                None if default_agent => BodyChoice::Derive(Agent::default()),
+                None if default_agent => BodyChoice::Derive(Body::default()),
                 None => BodyChoice::Recorded,
             };
             auto_command(

@@ -16,8 +16,8 @@
 //! holds the folder lock that the command line's edits take as well, and
 //! writes through a temporary file and a rename.
 
-use crate::agent::Agent;
 use crate::auto::{self, AutoParams, SceneObject};
+use crate::body::Body;
 use crate::file::{self, EditError, Landmarks};
 use crate::nav::NavGrid;
 use crate::vocab;
@@ -145,8 +145,8 @@ pub enum ServeError {
 fn recorded_settings(
     marks: Option<&Landmarks>,
     path: &Path,
-    given: Option<Agent>,
-) -> Result<(Agent, AutoParams), ServeError> {
+    given: Option<Body>,
+) -> Result<(Body, AutoParams), ServeError> {
     let (agent, nav) = auto::settled_body(marks.map(|m| (m, path)), given.as_ref())?;
     let recorded = match marks {
         Some(m) => m.recorded_settings().map_err(|message| ServeError::File {
@@ -163,7 +163,7 @@ impl Editor {
     /// Load a scene folder: its mesh (for the navigable map), objects and
     /// landmarks. `agent`, when given, must be the body `landmarks.json`
     /// records.
-    pub fn open(folder: &Path, agent: Option<Agent>) -> Result<Editor, ServeError> {
+    pub fn open(folder: &Path, agent: Option<Body>) -> Result<Editor, ServeError> {
         let path = folder.join(file::FILE_NAME);
         let existing = if path.exists() {
             Some(Landmarks::read(&path)?)
@@ -171,17 +171,11 @@ impl Editor {
             None
         };
         let (agent, params) = recorded_settings(existing.as_ref(), &path, agent)?;
-        let mesh_path = auto::scene_mesh_path(folder)?;
-        let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| ServeError::File {
-            path: mesh_path.clone(),
-            message: e.to_string(),
-        })?;
-        let objects_path = folder.join("objects.json");
-        let objects = if objects_path.exists() {
-            auto::read_objects(&objects_path)?
-        } else {
-            Vec::new()
-        };
+        let auto::SceneInputs {
+            mesh_path,
+            mesh,
+            objects,
+        } = auto::read_inputs(folder, None)?;
         let result =
             auto::run(&mesh, &agent, &objects, None, &params).map_err(|e| ServeError::File {
                 path: mesh_path.clone(),

@@ -2,8 +2,8 @@
 //! scenes, and a room statistic over other seeds' truth.
 #![allow(dead_code)]
 
-use landmarks::agent::Agent;
 use landmarks::auto::{self, AutoParams, AutoResult};
+use landmarks::body::Body;
 use landmarks::quality::{evaluate, truth_rooms, Quality};
 use landmarks::room_stats::RoomStats;
 use landmarks::vocab;
@@ -39,7 +39,7 @@ pub fn truth_quality(seed: u64, rooms: usize, stats: &RoomStats) -> (Quality, Au
     let objects = scene::objects::parse(t.objects.to_string().as_bytes()).unwrap();
     let r = auto::run(
         &t.mesh,
-        &Agent::default(),
+        &Body::default(),
         &objects,
         Some(stats),
         &AutoParams::default(),

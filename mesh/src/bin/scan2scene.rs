@@ -6,8 +6,8 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanFile, SetupStats};
-use serde_json::{json, Value};
+use ingest::{ReadOptions, ScanFile};
+use serde_json::Value;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -397,21 +397,6 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn bounds_json(b: &scene::Bounds) -> Value {
-    if b.is_empty() {
-        Value::Null
-    } else {
-        json!({"min": b.min, "max": b.max})
-    }
-}
-
-fn image_json(im: &scene::ImageInfo) -> Value {
-    let mut v = serde_json::to_value(im).expect("plain data");
-    v["pose"] =
-        json!({"translation": im.pose.translation(), "rotation_xyzw": im.pose.rotation_xyzw()});
-    v
-}
-
 fn inspect(paths: &[PathBuf], as_json: bool, check_crc: bool) -> Result<()> {
     let opts = ReadOptions {
         check_crc,
@@ -421,77 +406,13 @@ fn inspect(paths: &[PathBuf], as_json: bool, check_crc: bool) -> Result<()> {
     for p in paths {
         files.push(ScanFile::open(p, &opts)?);
     }
-    let setups = all_setups(&files);
     let total: u64 = files
         .iter()
         .flat_map(|f| f.setups.iter().filter_map(|s| s.records))
         .sum();
     let pb = progress_bar(total);
-    let stats: Vec<SetupStats> = for_each_setup_parallel(&files, &setups, |file, r| {
-        file.read_setup(r.setup, r.id, &opts, &mut |c| {
-            pb.inc(c.len() as u64);
-            Ok(())
-        })
-    })
-    .into_iter()
-    .collect::<ingest::Result<_>>()?;
+    let doc = mesh::inspect::report(&files, &opts, &|n| pb.inc(n))?;
     pb.finish_and_clear();
-
-    let mut out_files = Vec::new();
-    let mut k = 0;
-    for f in &files {
-        let mut setups_json = Vec::new();
-        for (i, s) in f.setups.iter().enumerate() {
-            let st = &stats[k];
-            k += 1;
-            let d = st.dropped;
-            setups_json.push(json!({
-                "name": s.name,
-                "points": st.valid,
-                "invalid": {
-                    "total": d.total(),
-                    "flagged_invalid": d.flagged_invalid,
-                    "direction_only": d.direction_only,
-                    "missing_return": d.missing_return,
-                    "non_finite": d.non_finite,
-                },
-                "fields": s.fields.names(),
-                "bounds": bounds_json(&st.bounds),
-                "pose": {"translation": s.pose.translation(), "rotation_xyzw": s.pose.rotation_xyzw()},
-                "images": f.images.iter().filter(|im| im.setup == Some(i)).count(),
-            }));
-        }
-        let mut entry = json!({
-            "path": f.path().display().to_string(),
-            "format": f.format.name(),
-            "setups": setups_json,
-            "images": f.images.iter().map(image_json).collect::<Vec<_>>(),
-            "warnings": f.warnings,
-        });
-        if f.is_mesh {
-            let (m, warnings) = ingest::read_mesh(f.path())?;
-            let mut b = scene::Bounds::EMPTY;
-            for p in &m.positions {
-                b.include(p.map(|v| v as f64));
-            }
-            entry["mesh"] = json!({
-                "vertices": m.positions.len(),
-                "triangles": m.triangles.len(),
-                "materials": m.materials.len(),
-                "textures": m.materials.iter().filter(|x| x.texture.is_some()).count(),
-                "normals": !m.normals.is_empty(),
-                "uvs": !m.uvs.is_empty(),
-                "vertex_colors": !m.colors.is_empty(),
-                "bounds": bounds_json(&b),
-            });
-            entry["warnings"]
-                .as_array_mut()
-                .expect("array")
-                .extend(warnings.into_iter().map(Value::String));
-        }
-        out_files.push(entry);
-    }
-    let doc = json!({ "files": out_files });
     if as_json {
         println!(
             "{}",

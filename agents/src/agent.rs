@@ -1,0 +1,64 @@
+//! The agent interface: one action per step from the environment's
+//! observation; privileged agents (the oracle) may also read the
+//! environment itself, as habitat's `ShortestPathFollower` reads the
+//! simulator. What an agent may be given besides (`AgentContext`) and how
+//! a trained network enters without this crate knowing its framework
+//! (`TrainedPolicy`).
+
+use crate::skills::Skill;
+use sim::env::{Action, Env, StartFrameRoom};
+use sim::sensors::{Observation, SensorSuite};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub trait Agent: Send {
+    fn name(&self) -> &str;
+    /// The sensors this agent reads (the simulator renders only these).
+    fn sensors(&self) -> SensorSuite {
+        SensorSuite::default()
+    }
+    fn act(&mut self, env: &Env, obs: &Observation) -> Action;
+    /// Decisions taken since the last call (logged and recorded).
+    fn decisions(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+/// A trained network (`hlpo-rl` loads them from `hlpo train`'s run
+/// folders), as the controller's skill or as a whole agent.
+pub trait TrainedPolicy: Send + Sync {
+    /// The skill it was trained for: pointnav, explore, reacher or e2e.
+    fn skill_name(&self) -> &'static str;
+    /// It as one of HLPO's skills for one call (PointNav gets its room).
+    fn into_skill(
+        self: Arc<Self>,
+        room: Option<StartFrameRoom>,
+        seed: u64,
+        episode: &str,
+    ) -> Box<dyn Skill>;
+    /// It as the whole agent (the E2E baseline).
+    fn into_agent(self: Arc<Self>, seed: u64, episode: &str) -> Box<dyn Agent>;
+}
+
+/// The sensors an agent running trained skills renders: depth, RGB and
+/// semantic at the classical agents' 128 × 96 (policies resample to
+/// their own size).
+pub fn trained_sensors() -> SensorSuite {
+    SensorSuite::objectnav(TRAINED_WIDTH, TRAINED_HEIGHT, 0.88)
+}
+pub const TRAINED_WIDTH: usize = 128;
+pub const TRAINED_HEIGHT: usize = 96;
+
+/// Trained policies by skill name (pointnav, explore, reacher, e2e).
+pub type Policies = BTreeMap<String, Arc<dyn TrainedPolicy>>;
+
+/// What agents may be given besides their observations.
+#[derive(Clone, Default)]
+pub struct AgentContext {
+    /// The object-to-room statistic (`room_stats.json`) for the global
+    /// policy.
+    pub room_stats: Option<Arc<landmarks::room_stats::RoomStats>>,
+    /// Trained policies by skill name (pointnav, explore, reacher, e2e)
+    /// for the RL agents.
+    pub policies: Policies,
+}

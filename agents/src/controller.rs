@@ -1,0 +1,427 @@
+//! The HLPO agent with classical skills (the paper's Algorithm 1) and the
+//! "Planning" baseline: the controller that switches between the skills
+//! of `skills` (one trait, one shared map).
+//!
+//! Global policy: the episode's landmarks (room centres with types) ranked
+//! by P(room type | goal category) from `room_stats.json` divided by the
+//! distance to the room (Euclidean in the start frame; `max(d, 0.5 m)`),
+//! rooms already explored skipped. Without a statistic every type counts
+//! the same and the nearest room goes first.
+//!
+//! Algorithm 1: look around; choose a landmark; PointNav (on the agent's
+//! own map for HLPO(Plan), on the given navigability map for HLPO(Map))
+//! until inside its outline or within `arrive` of its centre; Explore the
+//! room (frontiers inside its outline, or within `area_radius` of the
+//! centre) until none is left or the budget is spent, the semantic check
+//! every step; GoalReacher as soon as the goal category has been seen in
+//! two frames (per 20 cm block); the next landmark when a room is explored
+//! without success. The Planning baseline skips the landmarks: frontier
+//! exploration over the whole map, then GoalReacher. Every decision is
+//! logged (`Agent::decisions`).
+
+use crate::agent::{trained_sensors, Agent, Policies};
+use crate::mapping::MapPose;
+pub use crate::skills::HlpoParams;
+use crate::skills::{
+    Explore, GoalReacher, Outcome, PointNav, Shared, Skill, SkillInput, SkillStep,
+};
+use landmarks::room_stats::RoomStats;
+use sim::env::{Action, Env, StartFrameRoom};
+use sim::sensors::{Observation, SensorSuite};
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// HLPO(Plan): PointNav plans on the map the agent builds.
+    Plan,
+    /// HLPO(Map): PointNav plans on the given navigability map.
+    Map,
+    /// The paper's Planning baseline: no landmarks.
+    Planning,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    Start,
+    Spin(usize),
+    PointNav(usize),
+    Explore(usize),
+    /// Frontier exploration anywhere (Planning, or no room left).
+    Global,
+    Reach,
+}
+
+pub struct Hlpo {
+    name: String,
+    variant: Variant,
+    stats: Option<Arc<RoomStats>>,
+    shared: Shared,
+    phase: Phase,
+    /// The running skill of `phase` (none while starting or spinning).
+    skill: Option<Box<dyn Skill>>,
+    /// Where the goal reacher returns to when its goals prove false.
+    resume: Phase,
+    category: String,
+    rooms: Vec<StartFrameRoom>,
+    explored: Vec<bool>,
+    last: Option<(MapPose, Action)>,
+    collisions: usize,
+    /// Trained skills (the `hlpo` and `2rl` agents), by skill name, with
+    /// the seed and episode their sampling is keyed by.
+    policies: Option<(Policies, u64, String)>,
+}
+
+impl Hlpo {
+    pub fn new(variant: Variant, stats: Option<Arc<RoomStats>>, params: HlpoParams) -> Hlpo {
+        let name = match variant {
+            Variant::Plan => "hlpo-plan",
+            Variant::Map => "hlpo-map",
+            Variant::Planning => "planning",
+        };
+        Hlpo {
+            name: name.into(),
+            variant,
+            stats,
+            shared: Shared::new(params),
+            phase: Phase::Start,
+            skill: None,
+            resume: Phase::Global,
+            category: String::new(),
+            rooms: Vec::new(),
+            explored: Vec::new(),
+            last: None,
+            collisions: 0,
+            policies: None,
+        }
+    }
+
+    /// Runs the trained skills in `policies` in place of the classical
+    /// ones (those missing stay classical).
+    pub fn use_policies(&mut self, name: &str, policies: Policies, seed: u64, episode: &str) {
+        self.name = name.into();
+        self.policies = Some((policies, seed, episode.into()));
+    }
+
+    fn trained(&self, skill: &str, room: Option<StartFrameRoom>) -> Option<Box<dyn Skill>> {
+        let (p, seed, episode) = self.policies.as_ref()?;
+        let policy = p.get(skill)?.clone();
+        Some(policy.into_skill(room, *seed, episode))
+    }
+
+    /// The cameras these agents read (also what a test sets up).
+    pub fn sensors_for_test(&self) -> SensorSuite {
+        Agent::sensors(self)
+    }
+
+    fn decide(&mut self, text: String) {
+        self.shared.decide(text);
+    }
+
+    fn enter(&mut self, phase: Phase) {
+        self.phase = phase;
+        self.shared.forget_plan();
+        let trained = match phase {
+            Phase::PointNav(k) => self.trained("pointnav", Some(self.rooms[k].clone())),
+            Phase::Explore(_) | Phase::Global => self.trained("explore", None),
+            Phase::Reach => self.trained("reacher", None),
+            Phase::Start | Phase::Spin(_) => None,
+        };
+        if trained.is_some() {
+            self.skill = trained;
+            return;
+        }
+        self.skill = match phase {
+            Phase::Start | Phase::Spin(_) => None,
+            Phase::PointNav(k) => Some(Box::new(PointNav::new(
+                self.rooms[k].clone(),
+                self.variant == Variant::Map,
+            ))),
+            Phase::Explore(k) => Some(Box::new(Explore::room(self.rooms[k].clone()))),
+            Phase::Global => Some(Box::new(Explore::everywhere())),
+            Phase::Reach => Some(Box::new(GoalReacher::new(&self.category))),
+        };
+    }
+
+    /// P(type | category) for ranking; uniform without a statistic or for
+    /// a type it does not know.
+    fn p_type(&self, room_type: &str, category: &str) -> f64 {
+        let Some(s) = &self.stats else { return 1.0 };
+        let (Some(t), Some(c)) = (
+            s.room_types.iter().position(|x| x == room_type),
+            s.categories.iter().position(|x| x == category),
+        ) else {
+            return 1.0 / s.room_types.len().max(1) as f64;
+        };
+        s.p_room_given_category[t][c]
+    }
+
+    /// The global policy: the best unexplored room, else frontiers.
+    fn choose_room(&mut self, pose: MapPose, category: &str) {
+        let mut ranked: Vec<(f64, usize)> = (0..self.rooms.len())
+            .filter(|&k| !self.explored[k])
+            .map(|k| {
+                let r = &self.rooms[k];
+                let d = ((r.center[0] - pose.a).powi(2) + (r.center[1] - pose.b).powi(2)).sqrt();
+                (
+                    self.p_type(&r.room_type, category) / d.max(self.shared.params.min_distance),
+                    k,
+                )
+            })
+            .collect();
+        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        match ranked.first() {
+            Some(&(score, k)) => {
+                let r = &self.rooms[k];
+                let text = format!(
+                    "landmark {} ({}) chosen, score {score:.3}; ranking {:?}",
+                    r.id,
+                    r.room_type,
+                    ranked
+                        .iter()
+                        .map(|&(s, k)| (self.rooms[k].id, (s * 1000.0).round() / 1000.0))
+                        .collect::<Vec<_>>()
+                );
+                self.decide(text);
+                self.enter(Phase::PointNav(k));
+            }
+            None => {
+                self.decide("no landmark left: frontier exploration".into());
+                self.enter(Phase::Global);
+            }
+        }
+    }
+
+    /// The controller's answer to a finished skill: the next phase, or an
+    /// action when the episode should end.
+    fn after(&mut self, outcome: Outcome, pose: MapPose) -> Option<Action> {
+        let category = self.category.clone();
+        match (self.phase, outcome) {
+            (Phase::PointNav(k), Outcome::Arrived) => {
+                self.decide(format!("inside landmark {}: explore", self.rooms[k].id));
+                self.enter(Phase::Explore(k));
+            }
+            (Phase::PointNav(k), Outcome::Failed(why))
+            | (Phase::Explore(k), Outcome::Failed(why)) => {
+                self.decide(format!("landmark {}: {why}", self.rooms[k].id));
+                self.explored[k] = true;
+                self.choose_room(pose, &category);
+            }
+            (Phase::Explore(k), _) => {
+                self.decide(format!("landmark {} explored", self.rooms[k].id));
+                self.explored[k] = true;
+                self.choose_room(pose, &category);
+            }
+            (Phase::Global, Outcome::Failed(why)) => {
+                self.decide(format!("{why}: stop"));
+                return Some(Action::Stop);
+            }
+            (Phase::Global, _) => {
+                self.decide("nothing left to explore: stop".into());
+                return Some(Action::Stop);
+            }
+            (Phase::Reach, _) => self.enter(self.resume),
+            (_, _) => self.enter(Phase::Global),
+        }
+        None
+    }
+
+    fn decide_action(&mut self, env: &Env, obs: &Observation, pose: MapPose, turn: f64) -> Action {
+        let category = self.category.clone();
+        for _ in 0..4 {
+            if self.phase != Phase::Reach && !self.shared.map.goal.is_empty() {
+                self.decide(format!("{category} seen: goal reacher"));
+                self.resume = if matches!(self.phase, Phase::Start | Phase::Spin(_)) {
+                    Phase::Start
+                } else {
+                    self.phase
+                };
+                self.enter(Phase::Reach);
+            }
+            match self.phase {
+                Phase::Start => {
+                    if self.variant != Variant::Planning {
+                        self.rooms = env.landmarks_in_start_frame();
+                        self.explored = vec![false; self.rooms.len()];
+                        self.decide(format!("{} landmarks", self.rooms.len()));
+                    }
+                    let turns = if self.shared.params.spin {
+                        (std::f64::consts::TAU / turn).round() as usize
+                    } else {
+                        0
+                    };
+                    self.enter(Phase::Spin(turns));
+                }
+                Phase::Spin(0) => {
+                    if self.variant == Variant::Planning {
+                        self.enter(Phase::Global);
+                    } else {
+                        self.choose_room(pose, &category);
+                    }
+                }
+                Phase::Spin(k) => {
+                    self.phase = Phase::Spin(k - 1);
+                    return Action::TurnLeft;
+                }
+                _ => {
+                    let input = SkillInput {
+                        env,
+                        pose,
+                        turn,
+                        obs,
+                    };
+                    let Some(skill) = self.skill.as_mut() else {
+                        self.enter(Phase::Global);
+                        continue;
+                    };
+                    match skill.step(&mut self.shared, &input) {
+                        SkillStep::Act(a) => return a,
+                        SkillStep::Done(o) => {
+                            if let Some(a) = self.after(o, pose) {
+                                return a;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Phases settled nothing in a few hops: look around.
+        Action::TurnLeft
+    }
+}
+
+impl Agent for Hlpo {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn sensors(&self) -> SensorSuite {
+        if self.policies.is_some() {
+            return trained_sensors();
+        }
+        let mut s = SensorSuite::objectnav(128, 96, 0.88);
+        s.rgb = None;
+        s
+    }
+
+    fn decisions(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.shared.log)
+    }
+
+    fn act(&mut self, env: &Env, obs: &Observation) -> Action {
+        let pose = MapPose::from_obs(obs);
+        if self.category.is_empty() {
+            self.category = env.episode.object_category.clone();
+        }
+        let turn = env.config.turn_deg.to_radians();
+        let mut collided = false;
+        if let Some((prev, Action::MoveForward)) = self.last {
+            if (prev.a - pose.a).hypot(prev.b - pose.b) < 0.05 {
+                self.shared.map.mark_blocked(prev);
+                self.shared.invalidate_plan();
+                collided = true;
+                self.collisions += 1;
+            }
+        }
+        if let Some(spec) = &env.config.sensors.depth {
+            self.shared
+                .map
+                .update(obs, spec, spec.camera.position[1], pose);
+        }
+        if self
+            .shared
+            .reached
+            .last()
+            .is_none_or(|q| (q[0] - pose.a).hypot(q[1] - pose.b) > 0.1)
+        {
+            self.shared.reached.push(pose.at());
+        }
+        let mut action = self.decide_action(env, obs, pose, turn);
+        // A trained skill chose its action seeing the collision (its
+        // network read the last action and the frame); only the classical
+        // skills get the override.
+        let trained = self
+            .skill
+            .as_ref()
+            .is_some_and(|s| s.name().ends_with("-rl"));
+        if collided && action == Action::MoveForward && !trained {
+            // Not the same step into the same wall: turn first (sides
+            // alternate so a corner is left either way).
+            action = if self.collisions % 2 == 1 {
+                Action::TurnLeft
+            } else {
+                Action::TurnRight
+            };
+        }
+        self.last = Some((pose, action));
+        self.shared.steps += 1;
+        action
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room(id: u32, t: &str, center: [f64; 2]) -> StartFrameRoom {
+        StartFrameRoom {
+            id,
+            room_type: t.into(),
+            center,
+            polygon: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn landmarks_rank_by_probability_over_distance_by_hand() {
+        // Three beds seen in bedrooms, none in kitchens; α = 1 over two
+        // types: P(bedroom | bed) = 4/5, P(kitchen | bed) = 1/5.
+        let stats = RoomStats::from_rooms(
+            &["bedroom".into(), "kitchen".into()],
+            &["bed".into()],
+            [("bedroom", vec!["bed", "bed", "bed"]), ("kitchen", vec![])],
+            1,
+            1.0,
+        );
+        let mut h = Hlpo::new(Variant::Plan, Some(Arc::new(stats)), HlpoParams::default());
+        let at = MapPose {
+            a: 0.0,
+            b: 0.0,
+            theta: 0.0,
+        };
+        // Bedroom 8 m away: 0.8 / 8 = 0.1 < kitchen 1 m away: 0.2 / 1.
+        h.rooms = vec![
+            room(1, "bedroom", [0.0, 8.0]),
+            room(2, "kitchen", [1.0, 0.0]),
+        ];
+        h.explored = vec![false; 2];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(1), "{:?}", h.shared.log);
+        assert!(
+            h.shared.log[0].contains("score 0.200"),
+            "{:?}",
+            h.shared.log
+        );
+        // Bedroom 2 m away: 0.4 beats the kitchen.
+        h.rooms[0].center = [0.0, 2.0];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(0));
+        // Explored rooms are skipped; with none left, frontiers.
+        h.explored = vec![true, false];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::PointNav(1));
+        h.explored = vec![true, true];
+        h.choose_room(at, "bed");
+        assert_eq!(h.phase, Phase::Global);
+        // Without a statistic the nearest room goes first; a type the
+        // statistic does not know counts 1/types.
+        let mut plain = Hlpo::new(Variant::Plan, None, HlpoParams::default());
+        plain.rooms = vec![
+            room(1, "bedroom", [0.0, 8.0]),
+            room(2, "garage", [0.0, 3.0]),
+        ];
+        plain.explored = vec![false; 2];
+        plain.choose_room(at, "bed");
+        assert_eq!(plain.phase, Phase::PointNav(1));
+        assert!((h.p_type("garage", "bed") - 0.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,571 @@
+//! The map an agent builds for itself, shared by every classical skill:
+//! an occupancy grid in the episode's start frame (metres, `a` to the
+//! right of the start, `b` forward, as habitat's GPS reads (b, a)) filled
+//! from depth with GPS and compass, the cells where the goal category was
+//! seen (semantic mask projected with depth), frontiers, fast-marching
+//! plans on the map, and the step towards a plan's look-ahead point.
+
+use landmarks::fmm::{self, Grid, Order};
+use sim::env::{wrap, Action};
+use sim::sensors::{DepthSpec, Observation};
+
+pub const UNKNOWN: u8 = 0;
+pub const FREE: u8 = 1;
+pub const OBSTACLE: u8 = 2;
+
+/// The agent's pose in the start frame: (a right, b forward), heading θ
+/// (habitat's compass: positive after turning left).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapPose {
+    pub a: f64,
+    pub b: f64,
+    pub theta: f64,
+}
+
+impl MapPose {
+    pub fn from_obs(obs: &Observation) -> MapPose {
+        MapPose {
+            a: obs.gps[1] as f64,
+            b: obs.gps[0] as f64,
+            theta: obs.compass as f64,
+        }
+    }
+    /// Unit forward and right vectors in (a, b).
+    pub fn axes(&self) -> ([f64; 2], [f64; 2]) {
+        let (s, c) = self.theta.sin_cos();
+        ([-s, c], [c, s])
+    }
+    pub fn at(&self) -> [f64; 2] {
+        [self.a, self.b]
+    }
+}
+
+/// Heading θ that faces from `p` towards `q` (start frame).
+pub fn heading_to(p: [f64; 2], q: [f64; 2]) -> f64 {
+    (-(q[0] - p[0])).atan2(q[1] - p[1])
+}
+
+#[derive(Clone, Debug)]
+pub struct MapParams {
+    pub cell: f64,
+    /// Half the side of the square map around the start (m).
+    pub half_extent: f64,
+    /// Surfaces higher than this above the floor do not block.
+    pub obstacle_top: f64,
+    /// Surfaces lower than this are floor.
+    pub floor_band: f64,
+    /// Obstacles grow by this for planning (the agent's radius + margin).
+    pub inflate: f64,
+    /// Depth pixels used: every `stride`-th row and column.
+    pub stride: usize,
+    /// Frames a goal detection must appear in (per 20 cm block).
+    pub goal_frames: u8,
+}
+
+impl Default for MapParams {
+    fn default() -> Self {
+        MapParams {
+            cell: 0.05,
+            half_extent: 32.0,
+            obstacle_top: 1.0,
+            floor_band: 0.1,
+            inflate: 0.25,
+            stride: 2,
+            goal_frames: 2,
+        }
+    }
+}
+
+pub struct AgentMap {
+    pub params: MapParams,
+    pub size: usize,
+    pub state: Vec<u8>,
+    /// Cells where the goal category was seen.
+    pub goal: Vec<usize>,
+    goal_seen: Vec<bool>,
+    /// Frames in which each 20 cm block showed the goal (a detection must
+    /// repeat before it counts: single-frame false positives do not).
+    goal_frames: std::collections::HashMap<usize, u8>,
+    /// Goal cells seen in blocks not yet confirmed.
+    goal_pending: Vec<usize>,
+    /// Where this frame's goal pixels fell (start frame).
+    pub frame_goal_points: Vec<[f64; 2]>,
+    /// Cells marked by `mark_blocked`.
+    bumps: Vec<usize>,
+    /// Bounding box of known cells (x0, y0, x1, y1), inclusive.
+    known: Option<(usize, usize, usize, usize)>,
+}
+
+/// A plan: the path (start frame), its length, and the distance field
+/// and passable cells of the window it was made in (for `Follower`).
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub path: Vec<[f64; 2]>,
+    /// Path length (m) from the agent to its target.
+    pub length: f64,
+    pub field: Option<std::sync::Arc<PlanField>>,
+}
+
+/// A plan's window: distances to the targets and where the agent's centre
+/// may go (clear of known obstacles by its radius; unknown counts free).
+#[derive(Debug)]
+pub struct PlanField {
+    pub origin: [f64; 2],
+    pub grid: Grid,
+    pub dist: Vec<f64>,
+    pub passable: Vec<bool>,
+}
+
+/// Agent radius the plan's moves keep from known obstacles (m).
+pub const BODY_RADIUS: f64 = 0.18;
+
+impl PlanField {
+    fn local(&self, p: [f64; 2]) -> [f64; 2] {
+        [p[0] - self.origin[0], p[1] - self.origin[1]]
+    }
+    /// Distance to the targets at start-frame point `p`: the best of the
+    /// 3 × 3 cells around it + the straight line to that cell's centre.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let q = self.local(p);
+        sim::env::best_nearby(self.grid, &self.dist, q, |c| {
+            let m = self.grid.centre(c);
+            (m[0] - q[0]).hypot(m[1] - q[1])
+        })
+    }
+    /// Whether the agent's centre may go straight from `a` to `b`.
+    pub fn clear(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let n = ((len / (self.grid.cell * 0.5)).ceil() as usize).max(1);
+        (0..=n).all(|k| {
+            let s = k as f64 / n as f64;
+            let p = self.local([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]);
+            self.grid.cell_of(p).is_some_and(|c| self.passable[c])
+        })
+    }
+}
+
+impl AgentMap {
+    pub fn new(params: MapParams) -> AgentMap {
+        let size = (2.0 * params.half_extent / params.cell).ceil() as usize;
+        AgentMap {
+            size,
+            state: vec![UNKNOWN; size * size],
+            goal: Vec::new(),
+            goal_seen: vec![false; size * size],
+            goal_frames: Default::default(),
+            goal_pending: Vec::new(),
+            frame_goal_points: Vec::new(),
+            bumps: Vec::new(),
+            known: None,
+            params,
+        }
+    }
+
+    pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
+        let h = self.params.half_extent;
+        let x = ((p[0] + h) / self.params.cell).floor();
+        let y = ((p[1] + h) / self.params.cell).floor();
+        (x >= 0.0 && y >= 0.0 && (x as usize) < self.size && (y as usize) < self.size)
+            .then(|| y as usize * self.size + x as usize)
+    }
+
+    pub fn centre(&self, i: usize) -> [f64; 2] {
+        let h = self.params.half_extent;
+        [
+            ((i % self.size) as f64 + 0.5) * self.params.cell - h,
+            ((i / self.size) as f64 + 0.5) * self.params.cell - h,
+        ]
+    }
+
+    fn touch(&mut self, i: usize) {
+        let (x, y) = (i % self.size, i / self.size);
+        self.known = Some(match self.known {
+            None => (x, y, x, y),
+            Some((x0, y0, x1, y1)) => (x0.min(x), y0.min(y), x1.max(x), y1.max(y)),
+        });
+    }
+
+    fn set(&mut self, i: usize, s: u8) {
+        // Obstacles stay: a ray passing a table's legs must not clear it.
+        if self.state[i] != OBSTACLE || s == OBSTACLE {
+            self.state[i] = s;
+        }
+        self.touch(i);
+    }
+
+    fn free_ray(&mut self, from: [f64; 2], to: [f64; 2]) {
+        let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+        let n = (d / (self.params.cell * 0.7)).ceil() as usize;
+        for k in 0..n {
+            let s = k as f64 / n.max(1) as f64;
+            let p = [
+                from[0] + s * (to[0] - from[0]),
+                from[1] + s * (to[1] - from[1]),
+            ];
+            if let Some(i) = self.cell_of(p) {
+                if self.state[i] == OBSTACLE {
+                    return;
+                }
+                self.set(i, FREE);
+            }
+        }
+    }
+
+    /// Marks what the depth camera (at `camera_height`, level) sees from
+    /// `pose`: floor and the way to it free, surfaces below
+    /// `obstacle_top` obstacles, and goal-mask pixels as goal cells.
+    pub fn update(
+        &mut self,
+        obs: &Observation,
+        spec: &DepthSpec,
+        camera_height: f64,
+        pose: MapPose,
+    ) {
+        self.frame_goal_points.clear();
+        let mut frame_blocks = std::collections::BTreeSet::new();
+        let Some(depth) = &obs.depth else { return };
+        let cam = &spec.camera;
+        let (w, h) = (cam.width, cam.height);
+        let t = (cam.hfov_deg.to_radians() / 2.0).tan();
+        let (fwd, right) = pose.axes();
+        let at = pose.at();
+        if let Some(i) = self.cell_of(at) {
+            self.set(i, FREE);
+        }
+        let stride = self.params.stride.max(1);
+        for j in (0..h).step_by(stride) {
+            let y = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t * h as f64 / w as f64;
+            for i in (0..w).step_by(stride) {
+                let x = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t;
+                let v = depth[j * w + i] as f64;
+                let d = if spec.normalize {
+                    spec.min_depth + v * (spec.max_depth - spec.min_depth)
+                } else {
+                    v
+                };
+                if d <= spec.min_depth + 1e-6 {
+                    continue; // nothing (or too near) seen
+                }
+                let far = d >= spec.max_depth - 1e-6;
+                let along = [d, x * d]; // forward, right (m)
+                let p = [
+                    at[0] + along[0] * fwd[0] + along[1] * right[0],
+                    at[1] + along[0] * fwd[1] + along[1] * right[1],
+                ];
+                let height = camera_height + y * d;
+                if far || height < self.params.floor_band {
+                    self.free_ray(at, p);
+                    if !far {
+                        if let Some(c) = self.cell_of(p) {
+                            self.set(c, FREE);
+                        }
+                    }
+                } else if height < self.params.obstacle_top {
+                    self.free_ray(at, p);
+                    if let Some(c) = self.cell_of(p) {
+                        self.set(c, OBSTACLE);
+                    }
+                }
+                if !far && obs.goal_mask.as_ref().is_some_and(|m| m[j * w + i]) {
+                    self.frame_goal_points.push(p);
+                    if let Some(c) = self.cell_of(p) {
+                        frame_blocks.insert(self.block_of(c));
+                        if !self.goal_seen[c] {
+                            self.goal_seen[c] = true;
+                            self.goal_pending.push(c);
+                            self.touch(c);
+                        }
+                    }
+                }
+            }
+        }
+        for b in frame_blocks {
+            *self.goal_frames.entry(b).or_default() += 1;
+        }
+        let need = self.params.goal_frames.max(1);
+        let (ready, wait): (Vec<usize>, Vec<usize>) = std::mem::take(&mut self.goal_pending)
+            .into_iter()
+            .partition(|&c| {
+                self.goal_frames
+                    .get(&self.block_of(c))
+                    .is_some_and(|&n| n >= need)
+            });
+        self.goal.extend(ready);
+        self.goal_pending = wait;
+    }
+
+    fn block_of(&self, c: usize) -> usize {
+        let (x, y) = (c % self.size / 4, c / self.size / 4);
+        y * self.size.div_ceil(4) + x
+    }
+
+    /// After a forward step that did not move: the way ahead is blocked
+    /// (something lies within the step + the agent's radius; marked at
+    /// that far end, so the agent itself is not walled in).
+    pub fn mark_blocked(&mut self, pose: MapPose) {
+        let (fwd, right) = pose.axes();
+        for ahead in [0.35, 0.4] {
+            for side in [-0.1, -0.05, 0.0, 0.05, 0.1] {
+                let p = [
+                    pose.a + ahead * fwd[0] + side * right[0],
+                    pose.b + ahead * fwd[1] + side * right[1],
+                ];
+                if let Some(i) = self.cell_of(p) {
+                    if self.state[i] != OBSTACLE {
+                        self.bumps.push(i);
+                    }
+                    self.set(i, OBSTACLE);
+                }
+            }
+        }
+    }
+
+    /// Forgets the cells `mark_blocked` set (they may have sealed a
+    /// doorway); whether any were set.
+    pub fn clear_bumps(&mut self) -> bool {
+        let had = !self.bumps.is_empty();
+        for i in std::mem::take(&mut self.bumps) {
+            self.state[i] = UNKNOWN;
+        }
+        had
+    }
+
+    /// Free cells next to unknown ones, optionally only where `keep` holds.
+    pub fn frontiers(&self, keep: &dyn Fn([f64; 2]) -> bool) -> Vec<usize> {
+        let Some((x0, y0, x1, y1)) = self.known else {
+            return Vec::new();
+        };
+        let n = self.size;
+        let mut out = Vec::new();
+        for y in y0.max(1)..=y1.min(n - 2) {
+            for x in x0.max(1)..=x1.min(n - 2) {
+                let i = y * n + x;
+                if self.state[i] == FREE
+                    && [i - 1, i + 1, i - n, i + n]
+                        .iter()
+                        .any(|&k| self.state[k] == UNKNOWN)
+                    && keep(self.centre(i))
+                {
+                    out.push(i);
+                }
+            }
+        }
+        out
+    }
+
+    /// Cells within `r` of `p` that are not obstacles (a target area).
+    pub fn disc(&self, p: [f64; 2], r: f64) -> Vec<usize> {
+        let n = (r / self.params.cell).ceil() as i64;
+        let mut out = Vec::new();
+        for dy in -n..=n {
+            for dx in -n..=n {
+                let q = [
+                    p[0] + dx as f64 * self.params.cell,
+                    p[1] + dy as f64 * self.params.cell,
+                ];
+                if (dx * dx + dy * dy) as f64 * self.params.cell.powi(2) <= r * r {
+                    if let Some(i) = self.cell_of(q) {
+                        if self.state[i] != OBSTACLE {
+                            out.push(i);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Free area seen (m²).
+    pub fn free_area(&self) -> f64 {
+        self.state.iter().filter(|&&s| s == FREE).count() as f64 * self.params.cell.powi(2)
+    }
+
+    /// A plan from `from` to the nearest of `targets` (map cells): fast
+    /// marching from the targets over the known window (unknown counts as
+    /// free, obstacles inflated), then the gradient path. `None` when no
+    /// target is reachable.
+    pub fn plan(&self, from: [f64; 2], targets: &[usize]) -> Option<Plan> {
+        let (x0, y0, x1, y1) = self.known?;
+        if targets.is_empty() {
+            return None;
+        }
+        let n = self.size;
+        let margin = (1.0 / self.params.cell) as usize;
+        let fc = self.cell_of(from)?;
+        let (fx, fy) = (fc % n, fc / n);
+        let (tx0, ty0, tx1, ty1) = targets.iter().fold((fx, fy, fx, fy), |b, &t| {
+            let (x, y) = (t % n, t / n);
+            (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y))
+        });
+        let wx0 = x0.min(tx0).saturating_sub(margin);
+        let wy0 = y0.min(ty0).saturating_sub(margin);
+        let wx1 = (x1.max(tx1) + margin).min(n - 1);
+        let wy1 = (y1.max(ty1) + margin).min(n - 1);
+        let (w, h) = (wx1 - wx0 + 1, wy1 - wy0 + 1);
+        let local = |i: usize| (i / n - wy0) * w + (i % n - wx0);
+        let mut obstacle = vec![false; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                obstacle[y * w + x] = self.state[(wy0 + y) * n + wx0 + x] == OBSTACLE;
+            }
+        }
+        let r = self.params.inflate / self.params.cell;
+        let clearance = landmarks::nav::distance_transform(w, h, &obstacle);
+        let mut free: Vec<bool> = clearance.iter().map(|&d| d > r).collect();
+        // Near the agent a thinner margin will do, so an agent that ended
+        // up inside the inflation (a wall it bumped) can get out.
+        let escape = ((self.params.inflate + 0.15) / self.params.cell).ceil() as i64;
+        for k in disc_cells(w, h, (fx - wx0) as i64, (fy - wy0) as i64, escape) {
+            if clearance[k] >= 1.5 {
+                free[k] = true;
+            }
+        }
+        let grid = Grid {
+            width: w,
+            height: h,
+            cell: self.params.cell,
+        };
+        // Targets are often on or beside obstacles (a goal is the object's
+        // surface): the cells around each within the inflation, unless
+        // seen occupied, are usable so the field reaches out of them.
+        let reach = (self.params.inflate / self.params.cell).ceil() as i64 + 1;
+        let mut sources = Vec::with_capacity(targets.len());
+        for &t in targets {
+            let k = local(t);
+            free[k] = true;
+            sources.push(grid.centre(k));
+            for q in disc_cells(w, h, (k % w) as i64, (k / w) as i64, reach) {
+                if !obstacle[q] {
+                    free[q] = true;
+                }
+            }
+        }
+        let dist = fmm::distance_from_points(grid, &free, &sources, Order::First);
+        let origin = [
+            wx0 as f64 * self.params.cell - self.params.half_extent,
+            wy0 as f64 * self.params.cell - self.params.half_extent,
+        ];
+        let from_local = [from[0] - origin[0], from[1] - origin[1]];
+        let length = *dist.get(grid.cell_of(from_local)?)?;
+        if !length.is_finite() {
+            return None;
+        }
+        let path = fmm::shortest_path(grid, &dist, from_local)?;
+        let rb = BODY_RADIUS / self.params.cell;
+        let passable = clearance.iter().map(|&d| d > rb).collect();
+        Some(Plan {
+            path: path
+                .into_iter()
+                .map(|q| [q[0] + origin[0], q[1] + origin[1]])
+                .collect(),
+            length,
+            field: Some(std::sync::Arc::new(PlanField {
+                origin,
+                grid,
+                dist,
+                passable,
+            })),
+        })
+    }
+}
+
+/// Cells of a `w` × `h` grid within `r` cells of (cx, cy).
+fn disc_cells(w: usize, h: usize, cx: i64, cy: i64, r: i64) -> impl Iterator<Item = usize> {
+    (-r..=r)
+        .flat_map(move |dy| (-r..=r).map(move |dx| (dx, dy)))
+        .filter(move |&(dx, dy)| dx * dx + dy * dy <= r * r)
+        .filter_map(move |(dx, dy)| {
+            let (x, y) = (cx + dx, cy + dy);
+            (x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h)
+                .then(|| y as usize * w + x as usize)
+        })
+}
+
+/// How far ahead on a plan the agent aims (m).
+pub const LOOK_AHEAD: f64 = 0.5;
+
+/// The action that follows `plan` from `pose`: turn towards the point
+/// `LOOK_AHEAD` along the path until within half a turn, then forward.
+pub fn follow(plan: &Plan, pose: MapPose, turn: f64) -> Action {
+    let at = pose.at();
+    let target = plan
+        .path
+        .iter()
+        .find(|q| ((q[0] - at[0]).powi(2) + (q[1] - at[1]).powi(2)).sqrt() >= LOOK_AHEAD)
+        .or(plan.path.last())
+        .copied()
+        .unwrap_or(at);
+    face(pose, target, turn).unwrap_or(Action::MoveForward)
+}
+
+/// A turn towards `target`, or `None` when already facing it within half
+/// a turn.
+pub fn face(pose: MapPose, target: [f64; 2], turn: f64) -> Option<Action> {
+    let at = pose.at();
+    if (target[0] - at[0]).abs() + (target[1] - at[1]).abs() < 1e-9 {
+        return None;
+    }
+    let err = wrap(heading_to(at, target) - pose.theta);
+    if err.abs() <= turn / 2.0 + 1e-6 {
+        None
+    } else if err > 0.0 {
+        Some(Action::TurnLeft)
+    } else {
+        Some(Action::TurnRight)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn headings_and_axes_agree_with_gps_conventions() {
+        // θ = 0 faces +b (forward); turning left (θ = 90°) faces −a.
+        let p = MapPose {
+            a: 0.0,
+            b: 0.0,
+            theta: 0.0,
+        };
+        assert_eq!(p.axes().0, [-0.0, 1.0]);
+        assert!((heading_to([0.0, 0.0], [0.0, 2.0])).abs() < 1e-12);
+        assert!((heading_to([0.0, 0.0], [-1.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let left = MapPose {
+            theta: std::f64::consts::FRAC_PI_2,
+            ..p
+        };
+        let (f, r) = left.axes();
+        assert!((f[0] + 1.0).abs() < 1e-12 && f[1].abs() < 1e-12);
+        assert!(r[0].abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12);
+        assert_eq!(
+            face(p, [1.0, 0.0], 30f64.to_radians()),
+            Some(Action::TurnRight)
+        );
+        assert_eq!(face(p, [0.1, 1.0], 30f64.to_radians()), None);
+    }
+
+    #[test]
+    fn plans_go_around_known_obstacles() {
+        // A wall across b = 1 from a = −1 to 3, the target behind it.
+        let mut m = AgentMap::new(MapParams {
+            half_extent: 5.0,
+            ..Default::default()
+        });
+        for k in 0..=80 {
+            let a = -1.0 + k as f64 * 0.05;
+            let i = m.cell_of([a, 1.0]).unwrap();
+            m.set(i, OBSTACLE);
+        }
+        let start = m.cell_of([0.0, 0.0]).unwrap();
+        m.set(start, FREE);
+        let target = m.cell_of([0.0, 2.0]).unwrap();
+        let plan = m.plan([0.0, 0.0], &[target]).unwrap();
+        // Around the wall's left end (a = −1, inflated 0.25 m): at least
+        // 2·√(1.25² + 1²) ≈ 3.2 m, far more than the straight 2 m.
+        assert!(plan.length > 3.0 && plan.length < 3.6, "{}", plan.length);
+        assert!(plan
+            .path
+            .iter()
+            .all(|q| (q[1] - 1.0).abs() > 0.15 || q[0] < -1.15));
+    }
+}

@@ -1,0 +1,145 @@
+//! Every agent `hlpo eval --agent` knows, from one table.
+
+use crate::agent::{Agent, AgentContext};
+use crate::classical::{Oracle, Random};
+use crate::controller::{Hlpo, HlpoParams, Variant};
+
+/// One agent `hlpo eval --agent` knows: the one table every list of agents
+/// (the CLI's check and help, the pipeline's runs, in this order) is read
+/// from.
+pub struct AgentEntry {
+    pub name: &'static str,
+    pub about: &'static str,
+    /// The trained policies (`--policy SKILL=RUN`) it needs; none: classical.
+    pub policies: &'static [&'static str],
+    build: fn(seed: u64, episode: &str, ctx: &AgentContext) -> Box<dyn Agent>,
+}
+
+fn hlpo_classical(variant: Variant, ctx: &AgentContext) -> Box<dyn Agent> {
+    Box::new(Hlpo::new(
+        variant,
+        ctx.room_stats.clone(),
+        HlpoParams::default(),
+    ))
+}
+
+fn hlpo_trained(
+    name: &str,
+    variant: Variant,
+    seed: u64,
+    episode: &str,
+    ctx: &AgentContext,
+) -> Box<dyn Agent> {
+    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
+    h.use_policies(name, ctx.policies.clone(), seed, episode);
+    Box::new(h)
+}
+
+pub const REGISTRY: &[AgentEntry] = &[
+    AgentEntry {
+        name: "oracle",
+        about: "privileged: follows the simulator's geodesic field",
+        policies: &[],
+        build: |_, _, _| Box::new(Oracle::default()),
+    },
+    AgentEntry {
+        name: "random",
+        about: "uniform random actions",
+        policies: &[],
+        build: |seed, episode, _| Box::new(Random::new(seed, episode)),
+    },
+    AgentEntry {
+        name: "hlpo-map",
+        about: "HLPO, PointNav on the given map",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(Variant::Map, ctx),
+    },
+    AgentEntry {
+        name: "hlpo-plan",
+        about: "HLPO, classical skills on its own map",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(Variant::Plan, ctx),
+    },
+    AgentEntry {
+        name: "planning",
+        about: "the Planning baseline (no landmarks)",
+        policies: &[],
+        build: |_, _, ctx| hlpo_classical(Variant::Planning, ctx),
+    },
+    AgentEntry {
+        name: "hlpo",
+        about: "HLPO with the trained skills",
+        policies: &["pointnav", "explore", "reacher"],
+        build: |seed, episode, ctx| hlpo_trained("hlpo", Variant::Plan, seed, episode, ctx),
+    },
+    AgentEntry {
+        name: "2rl",
+        about: "the 2RL baseline: trained Explore and GoalReacher",
+        policies: &["explore", "reacher"],
+        build: |seed, episode, ctx| hlpo_trained("2rl", Variant::Planning, seed, episode, ctx),
+    },
+    AgentEntry {
+        name: "e2e-rl",
+        about: "the end-to-end RL baseline",
+        policies: &["e2e"],
+        build: |seed, episode, ctx| ctx.policies["e2e"].clone().into_agent(seed, episode),
+    },
+];
+
+/// The registry's entry for `name`.
+pub fn entry(name: &str) -> Option<&'static AgentEntry> {
+    REGISTRY.iter().find(|e| e.name == name)
+}
+
+/// Every agent's name, comma-separated (for messages).
+pub fn names() -> String {
+    REGISTRY
+        .iter()
+        .map(|e| e.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `--agent`'s help: every agent with what it is.
+pub fn help() -> String {
+    let list: Vec<String> = REGISTRY
+        .iter()
+        .map(|e| {
+            if e.policies.is_empty() {
+                format!("{} ({})", e.name, e.about)
+            } else {
+                format!(
+                    "{} ({}; --policy {})",
+                    e.name,
+                    e.about,
+                    e.policies.join(", ")
+                )
+            }
+        })
+        .collect();
+    format!("Agent name(s), comma-separated: {}", list.join("; "))
+}
+
+/// The trained policies (`--policy SKILL=RUN`) an agent needs.
+pub fn policies_needed(name: &str) -> &'static [&'static str] {
+    entry(name).map_or(&[], |e| e.policies)
+}
+
+/// A fresh agent for one episode; `None` for an unknown agent or one whose
+/// policies `ctx` lacks.
+pub fn make(name: &str, seed: u64, episode: &str, ctx: &AgentContext) -> Option<Box<dyn Agent>> {
+    factory(name, ctx).map(|f| f(seed, episode))
+}
+
+/// The factory `eval::run` takes for agent `name`: `None` for an unknown
+/// agent or one whose policies `ctx` lacks.
+pub fn factory<'a>(
+    name: &str,
+    ctx: &'a AgentContext,
+) -> Option<Box<crate::eval::AgentFactory<'a>>> {
+    let e = entry(name)?;
+    if !e.policies.iter().all(|k| ctx.policies.contains_key(*k)) {
+        return None;
+    }
+    Some(Box::new(move |seed, episode| (e.build)(seed, episode, ctx)))
+}

@@ -1,0 +1,113 @@
+//! Training curves as the paper's Figs 5–7 show them: a metric against
+//! environment steps (PointNav SPL, GoalReacher distance to goal, Explore
+//! area), one PNG per run.
+
+use crate::presets::Skill;
+use image::{Rgb, RgbImage};
+use scene::draw::plot_line;
+use scene::font;
+
+/// One row of `metrics.jsonl`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Metrics {
+    pub update: usize,
+    pub env_steps: u64,
+    pub episodes: usize,
+    /// Means over the last `window` finished episodes.
+    pub reward: f64,
+    pub success: f64,
+    pub spl: f64,
+    pub soft_spl: f64,
+    pub distance_to_goal: f64,
+    pub area_m2: f64,
+    pub episode_steps: f64,
+    pub collisions: f64,
+    pub action_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub grad_norm: f64,
+    /// Timings vary run to run; `metrics.jsonl` without them is
+    /// reproducible (`--resume` included).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub env_steps_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub update_samples_per_s: Option<f64>,
+}
+
+/// One curve of a figure: (label, value, colour).
+type Series = (&'static str, fn(&Metrics) -> f64, [u8; 3]);
+
+/// The metrics a skill's figure shows.
+fn series(skill: Skill) -> Vec<Series> {
+    match skill {
+        Skill::PointNav | Skill::E2e => vec![
+            ("SPL", |m| m.spl, [200, 40, 40]),
+            ("SUCCESS", |m| m.success, [40, 90, 200]),
+        ],
+        Skill::Reacher => vec![
+            (
+                "DISTANCE TO GOAL (M)",
+                |m| m.distance_to_goal,
+                [200, 40, 40],
+            ),
+            ("SUCCESS", |m| m.success, [40, 90, 200]),
+        ],
+        Skill::Explore => vec![("AREA SEEN (M2)", |m| m.area_m2, [200, 40, 40])],
+    }
+}
+
+/// One panel per series, stacked, against environment steps.
+pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
+    let s = series(skill);
+    let (w, ph) = (720u32, 260u32);
+    let mut img = RgbImage::from_pixel(w, ph * s.len() as u32, Rgb([255, 255, 255]));
+    let max_x = rows.last().map(|m| m.env_steps).unwrap_or(1).max(1) as f64;
+    for (k, (label, f, colour)) in s.iter().enumerate() {
+        let top = k as f64 * ph as f64;
+        let (x0, x1, y0, y1) = (70.0, w as f64 - 20.0, top + 30.0, top + ph as f64 - 40.0);
+        let values: Vec<f64> = rows.iter().map(f).collect();
+        let hi = values.iter().copied().fold(0.0f64, f64::max);
+        let hi = if hi <= 1.0 { 1.0 } else { hi.ceil() };
+        let axis = [90, 90, 90];
+        plot_line(&mut img, (x0, y1), (x1, y1), axis);
+        plot_line(&mut img, (x0, y0), (x0, y1), axis);
+        for q in 0..=4 {
+            let v = hi * q as f64 / 4.0;
+            let y = y1 - (y1 - y0) * q as f64 / 4.0;
+            plot_line(&mut img, (x0 - 5.0, y), (x0, y), axis);
+            font::draw(&mut img, 8, y as i64 - 3, &format!("{v:.2}"), 1, axis);
+        }
+        for q in 0..=4 {
+            let x = x0 + (x1 - x0) * q as f64 / 4.0;
+            plot_line(&mut img, (x, y1), (x, y1 + 5.0), axis);
+            let steps = max_x * q as f64 / 4.0;
+            let text = if steps >= 1e6 {
+                format!("{:.1}M", steps / 1e6)
+            } else {
+                format!("{:.0}K", steps / 1e3)
+            };
+            font::draw(&mut img, x as i64 - 10, (y1 + 10.0) as i64, &text, 1, axis);
+        }
+        font::draw(&mut img, x0 as i64, top as i64 + 10, label, 2, *colour);
+        font::draw(
+            &mut img,
+            (x1 - 160.0) as i64,
+            (y1 + 22.0) as i64,
+            "ENVIRONMENT STEPS",
+            1,
+            axis,
+        );
+        let to_px = |m: &Metrics, v: f64| {
+            (
+                x0 + (x1 - x0) * m.env_steps as f64 / max_x,
+                y1 - (y1 - y0) * (v / hi).clamp(0.0, 1.0),
+            )
+        };
+        for pair in rows.windows(2) {
+            let a = to_px(&pair[0], f(&pair[0]));
+            let b = to_px(&pair[1], f(&pair[1]));
+            plot_line(&mut img, a, b, *colour);
+        }
+    }
+    img
+}

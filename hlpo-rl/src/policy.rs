@@ -1,0 +1,310 @@
+//! Trained policies at evaluation time: a run folder's network loaded on
+//! the CPU, stepped one observation at a time with its recurrent state,
+//! as the E2E agent (`e2e-rl`) and as HLPO's RL skills (`hlpo`, `2rl`).
+
+use crate::flat::floats;
+use crate::nets::{Inputs, Policy};
+use crate::presets::{Preset, Skill};
+use crate::train::TrainConfig;
+use agents::agent::{trained_sensors, Agent, TrainedPolicy, TRAINED_HEIGHT, TRAINED_WIDTH};
+use agents::mapping::MapPose;
+use agents::skills::{Outcome, Shared, SkillInput, SkillStep};
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use scene::rng::SplitMix64;
+use sim::env::{Action, Env, StartFrameRoom};
+use sim::sensors::{Observation, SensorSuite};
+use std::path::Path;
+use std::sync::Arc;
+
+pub struct LoadedPolicy {
+    pub preset: Preset,
+    model: Policy,
+    device: Device,
+}
+
+impl LoadedPolicy {
+    /// `run/config.json` and `run/model.bpk` as `hlpo train` wrote them.
+    pub fn load(run: &Path) -> Result<LoadedPolicy, String> {
+        let cfg_path = run.join("config.json");
+        let bytes = std::fs::read(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+        let cfg: TrainConfig = serde_json::from_slice(&bytes)
+            .map_err(|e| format!("{}: not a training run's config: {e}", cfg_path.display()))?;
+        let device = Device::flex();
+        let model_path = run.join("model.bpk");
+        let model = cfg
+            .preset
+            .net
+            .init(&device)
+            .try_load_file(&model_path)
+            .map_err(|e| format!("{}: {e:?}", model_path.display()))?;
+        Ok(LoadedPolicy {
+            preset: cfg.preset,
+            model,
+            device,
+        })
+    }
+
+    pub fn skill(&self) -> Skill {
+        self.preset.skill
+    }
+}
+
+impl TrainedPolicy for LoadedPolicy {
+    fn skill_name(&self) -> &'static str {
+        self.preset.skill.name()
+    }
+    fn into_skill(
+        self: Arc<Self>,
+        room: Option<StartFrameRoom>,
+        seed: u64,
+        episode: &str,
+    ) -> Box<dyn agents::skills::Skill> {
+        Box::new(RlSkill::new(self, room, seed, episode))
+    }
+    fn into_agent(self: Arc<Self>, seed: u64, episode: &str) -> Box<dyn Agent> {
+        Box::new(E2eRl::new(self, seed, episode))
+    }
+}
+
+/// One episode's run of a policy: its recurrent state and last action.
+pub struct PolicyRunner {
+    pub policy: Arc<LoadedPolicy>,
+    state: Vec<f32>,
+    prev_action: i64,
+    first: bool,
+    rng: SplitMix64,
+}
+
+/// Nearest-neighbour resampling of a `w × h` image to `tw × th`.
+fn resample<T: Copy>(src: &[T], w: usize, h: usize, tw: usize, th: usize) -> Vec<T> {
+    let mut out = Vec::with_capacity(tw * th);
+    for j in 0..th {
+        let sj = ((j as f64 + 0.5) * h as f64 / th as f64) as usize;
+        for i in 0..tw {
+            let si = ((i as f64 + 0.5) * w as f64 / tw as f64) as usize;
+            out.push(src[sj.min(h - 1) * w + si.min(w - 1)]);
+        }
+    }
+    out
+}
+
+impl PolicyRunner {
+    pub fn new(policy: Arc<LoadedPolicy>, seed: u64, episode: &str) -> PolicyRunner {
+        let s = policy.preset.net.state_size();
+        PolicyRunner {
+            policy,
+            state: vec![0.0; s],
+            prev_action: 0,
+            first: true,
+            rng: SplitMix64::keyed(seed, &format!("policy-{episode}")),
+        }
+    }
+
+    /// Starts over (a new skill call: the state is zeroed, as at an
+    /// episode start in training).
+    pub fn restart(&mut self) {
+        self.state.iter_mut().for_each(|x| *x = 0.0);
+        self.prev_action = 0;
+        self.first = true;
+    }
+
+    /// The policy's action for `obs` (rendered at `width × height`) and
+    /// its vector input, sampled as habitat's evaluation does.
+    pub fn act(
+        &mut self,
+        obs: &Observation,
+        width: usize,
+        height: usize,
+        vector: &[f32],
+        category: &str,
+    ) -> Action {
+        let p = &self.policy.preset;
+        let (tw, th) = (p.net.width, p.net.height);
+        let resized = Observation {
+            depth: obs
+                .depth
+                .as_ref()
+                .map(|d| resample(d, width, height, tw, th)),
+            rgb: obs.rgb.as_ref().map(|d| resample(d, width, height, tw, th)),
+            semantic: None,
+            goal_mask: obs
+                .goal_mask
+                .as_ref()
+                .map(|d| resample(d, width, height, tw, th)),
+            gps: obs.gps,
+            compass: obs.compass,
+            objectgoal: obs.objectgoal,
+        };
+        let mut frame = Vec::with_capacity(p.net.frame_size());
+        crate::tasks::encode_image(p, &resized, &mut frame);
+        let d = &self.policy.device;
+        let inputs = Inputs::from_host(
+            &p.net,
+            d,
+            frame,
+            vector.to_vec(),
+            vec![self.prev_action],
+            vec![crate::tasks::category_index(category)],
+            vec![if self.first { 0.0 } else { 1.0 }],
+            1,
+            1,
+        );
+        let state = Tensor::from_data(
+            TensorData::new(self.state.clone(), [1, self.state.len()]),
+            d,
+        );
+        let out = self.policy.model.forward(inputs, state);
+        let logits = floats(out.logits.into_data());
+        self.state = floats(out.state.into_data());
+        let (a, _) = crate::train::sample_action(&logits, &mut self.rng);
+        self.first = false;
+        self.prev_action = 1 + a as i64;
+        a
+    }
+}
+
+/// GPS and compass as the Explore, GoalReacher and E2E networks read them.
+pub fn gps_compass(obs: &Observation) -> [f32; 4] {
+    [obs.gps[0], obs.gps[1], obs.compass.cos(), obs.compass.sin()]
+}
+
+/// The point goal `target` (start frame) as PointNav's network reads it.
+pub fn point_goal(pose: MapPose, target: [f64; 2]) -> [f32; 3] {
+    let (fwd, right) = pose.axes();
+    let d = [target[0] - pose.a, target[1] - pose.b];
+    let ahead = d[0] * fwd[0] + d[1] * fwd[1];
+    let left = -(d[0] * right[0] + d[1] * right[1]);
+    let phi = left.atan2(ahead);
+    [ahead.hypot(left) as f32, phi.cos() as f32, phi.sin() as f32]
+}
+
+/// The E2E ObjectNav baseline: one trained policy from start to stop.
+pub struct E2eRl {
+    runner: PolicyRunner,
+}
+
+impl E2eRl {
+    pub fn new(policy: Arc<LoadedPolicy>, seed: u64, episode: &str) -> E2eRl {
+        E2eRl {
+            runner: PolicyRunner::new(policy, seed, episode),
+        }
+    }
+}
+
+impl Agent for E2eRl {
+    fn name(&self) -> &str {
+        "e2e-rl"
+    }
+    fn sensors(&self) -> SensorSuite {
+        trained_sensors()
+    }
+    fn act(&mut self, env: &Env, obs: &Observation) -> Action {
+        let v = gps_compass(obs);
+        self.runner.act(
+            obs,
+            TRAINED_WIDTH,
+            TRAINED_HEIGHT,
+            &v,
+            &env.episode.object_category,
+        )
+    }
+}
+
+/// HLPO's skills as trained policies, behind the classical skills' trait.
+pub struct RlSkill {
+    kind: Skill,
+    runner: PolicyRunner,
+    /// PointNav's landmark (start frame) and its arrival test.
+    room: Option<StartFrameRoom>,
+    steps: usize,
+}
+
+impl RlSkill {
+    pub fn new(
+        policy: Arc<LoadedPolicy>,
+        room: Option<StartFrameRoom>,
+        seed: u64,
+        episode: &str,
+    ) -> RlSkill {
+        RlSkill {
+            kind: policy.skill(),
+            runner: PolicyRunner::new(policy, seed, episode),
+            room,
+            steps: 0,
+        }
+    }
+}
+
+impl agents::skills::Skill for RlSkill {
+    fn name(&self) -> &'static str {
+        match self.kind {
+            Skill::PointNav => "pointnav-rl",
+            Skill::Explore => "explore-rl",
+            Skill::Reacher => "goal_reacher-rl",
+            Skill::E2e => "e2e-rl",
+        }
+    }
+
+    fn trained(&self) -> bool {
+        true
+    }
+
+    fn step(&mut self, s: &mut Shared, input: &SkillInput) -> SkillStep {
+        let pose = input.pose;
+        let obs = input.obs;
+        let category = input.env.episode.object_category.clone();
+        match self.kind {
+            Skill::PointNav => {
+                let Some(room) = &self.room else {
+                    return SkillStep::Done(Outcome::Failed("no landmark".into()));
+                };
+                if agents::skills::in_room(room, pose.at(), s.params.arrive) {
+                    return SkillStep::Done(Outcome::Arrived);
+                }
+                if self.steps > s.params.pointnav_budget {
+                    return SkillStep::Done(Outcome::Failed("not reached in budget".into()));
+                }
+                self.steps += 1;
+                let v = point_goal(pose, room.center);
+                match self
+                    .runner
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category)
+                {
+                    // The policy's stop ends the skill, not the episode.
+                    Action::Stop
+                        if agents::skills::in_room(room, pose.at(), s.params.arrive + 0.5) =>
+                    {
+                        SkillStep::Done(Outcome::Arrived)
+                    }
+                    Action::Stop => SkillStep::Done(Outcome::Failed("stopped short".into())),
+                    a => SkillStep::Act(a),
+                }
+            }
+            Skill::Explore => {
+                if self.steps >= s.params.explore_budget {
+                    return SkillStep::Done(Outcome::Explored);
+                }
+                self.steps += 1;
+                match self.runner.act(
+                    obs,
+                    TRAINED_WIDTH,
+                    TRAINED_HEIGHT,
+                    &gps_compass(obs),
+                    &category,
+                ) {
+                    Action::Stop => SkillStep::Done(Outcome::Explored),
+                    a => SkillStep::Act(a),
+                }
+            }
+            // GoalReacher's stop is the episode's.
+            Skill::Reacher | Skill::E2e => SkillStep::Act(self.runner.act(
+                obs,
+                TRAINED_WIDTH,
+                TRAINED_HEIGHT,
+                &gps_compass(obs),
+                &category,
+            )),
+        }
+    }
+}

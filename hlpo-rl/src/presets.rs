@@ -1,0 +1,144 @@
+//! Network and PPO settings per skill: `paper` (the supplementary table's
+//! inputs, recurrent cores and environment counts, for GPUs) and
+//! `cpu-small` (the same structure at an eighth of the pixels per side…
+//! quarter for PointNav, and narrower, for CPU runs and tests).
+
+use crate::nets::{NetConfig, RnnKind};
+use crate::ppo::PpoParams;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Skill {
+    PointNav,
+    Explore,
+    Reacher,
+    E2e,
+}
+
+impl Skill {
+    pub fn name(self) -> &'static str {
+        match self {
+            Skill::PointNav => "pointnav",
+            Skill::Explore => "explore",
+            Skill::Reacher => "reacher",
+            Skill::E2e => "e2e",
+        }
+    }
+}
+
+impl std::str::FromStr for Skill {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Skill, String> {
+        Ok(match s {
+            "pointnav" => Skill::PointNav,
+            "explore" => Skill::Explore,
+            "reacher" => Skill::Reacher,
+            "e2e" => Skill::E2e,
+            _ => {
+                return Err(format!(
+                    "unknown skill {s:?} (pointnav, explore, reacher, e2e)"
+                ))
+            }
+        })
+    }
+}
+
+/// What the skill's observation holds besides the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ImageInputs {
+    pub rgb: bool,
+    pub depth: bool,
+    pub goal_mask: bool,
+}
+
+const RGBD: ImageInputs = ImageInputs {
+    rgb: true,
+    depth: true,
+    goal_mask: false,
+};
+const DEPTH_AND_GOAL_MASK: ImageInputs = ImageInputs {
+    rgb: false,
+    depth: true,
+    goal_mask: true,
+};
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Preset {
+    pub name: String,
+    pub skill: Skill,
+    pub image: ImageInputs,
+    pub net: NetConfig,
+    pub ppo: PpoParams,
+    /// Environments per worker.
+    pub envs: usize,
+}
+
+pub const PRESETS: &[&str] = &["cpu-small", "paper"];
+
+/// Vector inputs: PointNav the point goal (ρ, cos φ, sin φ); the others
+/// GPS (2) and compass (cos, sin).
+fn vector_inputs(skill: Skill) -> usize {
+    match skill {
+        Skill::PointNav => 3,
+        _ => 4,
+    }
+}
+
+pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
+    let paper = match name {
+        "paper" => true,
+        "cpu-small" => false,
+        _ => return None,
+    };
+    // The supplementary table: input, recurrent core, environments.
+    let (image, (w, h), rnn, layers, envs) = match skill {
+        Skill::PointNav => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
+        Skill::Explore => (RGBD, (320, 240), RnnKind::Gru, 2, 20),
+        Skill::Reacher => (DEPTH_AND_GOAL_MASK, (128, 96), RnnKind::Lstm, 1, 28),
+        // Not in the table: the E2E baseline as habitat's ObjectNav
+        // baseline, RGBD with the goal category embedded.
+        Skill::E2e => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
+    };
+    let channels = image.rgb as usize * 3 + image.depth as usize + image.goal_mask as usize;
+    let (w, h, base, compress, visual, hidden, envs) = if paper {
+        (w, h, 32, 32, 512, 512, envs)
+    } else {
+        let div = if skill == Skill::Explore { 8 } else { 4 };
+        (w / div, h / div, 8, 16, 128, 128, 8)
+    };
+    Some(Preset {
+        name: name.to_string(),
+        skill,
+        image,
+        net: NetConfig {
+            channels,
+            width: w,
+            height: h,
+            base_channels: base,
+            compress_channels: compress,
+            visual_features: visual,
+            vector_inputs: vector_inputs(skill),
+            vector_features: 32,
+            action_features: 32,
+            categories: if skill == Skill::E2e {
+                scene::vocab::OBJECTNAV_CATEGORIES.len()
+            } else {
+                0
+            },
+            category_features: 32,
+            rnn,
+            rnn_layers: layers,
+            hidden,
+            actions: 4,
+            stop_bias: -5.0,
+        },
+        // The lr 2.5e-4 for the paper's runs (10⁵ updates); a
+        // 30-minute CPU run has ~2,000 updates, and at 2.5e-4 AdamW moved
+        // the weights too little to leave the first policy in 50 k steps.
+        ppo: PpoParams {
+            lr: if paper { 2.5e-4 } else { 1e-3 },
+            ..PpoParams::default()
+        },
+        envs,
+    })
+}

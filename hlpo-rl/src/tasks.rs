@@ -1,0 +1,802 @@
+//! The skill tasks and their rewards, on the produced scenes and datasets:
+//!
+//! - PointNav: reach a point goal (a landmark's navigable centre or a
+//!   random navigable point, geodesic within range); reward −Δgeodesic,
+//!   +2.5 on success (stop within `success_distance`), −0.01 per step.
+//! - Explore: start inside a room; reward the navigable floor area (m²)
+//!   newly seen by the depth camera, −0.01 slack per step; the episode
+//!   ends after its budget (or a stop).
+//! - GoalReacher: start 0.5–3 m from a view point of the episode's
+//!   category, facing the object, with it in view; reward −Δdistance to
+//!   the nearest view point, +2.5 on success, −0.01 per step.
+//! - E2E ObjectNav: the dataset's episodes as they are, with the
+//!   GoalReacher reward.
+//!
+//! Every environment owns its generator, keyed by seed, worker and index,
+//! and its whole state can be saved and restored (`TaskState`), so a
+//! resumed run continues exactly.
+
+use crate::presets::{Preset, Skill};
+use scene::rng::SplitMix64;
+use sim::dataset::Episode;
+use sim::env::{Action, Env, GoalField, SimConfig, SuccessRule};
+use sim::prepare::Task;
+use sim::sensors::{Observation, SensorSuite};
+use sim::world::SimScene;
+use std::sync::Arc;
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TaskParams {
+    pub min_geodesic: f64,
+    pub max_geodesic: f64,
+    pub success_distance: f64,
+    pub max_steps: usize,
+    pub explore_budget: usize,
+    pub success_reward: f64,
+    pub slack: f64,
+    /// PointNav's curriculum: the largest start-to-goal geodesic grows
+    /// from `curriculum_start` to `max_geodesic` over the first
+    /// `curriculum_steps` environment steps (0: none). Without it the
+    /// first policies, whose random walks lose more to slack and
+    /// collisions than far goals repay, learn to stop at once.
+    pub curriculum_start: f64,
+    pub curriculum_steps: u64,
+}
+
+impl TaskParams {
+    /// The geodesic range PointNav draws from after `steps` steps.
+    pub fn geodesic_range(&self, steps: u64) -> (f64, f64) {
+        if self.curriculum_steps == 0 {
+            return (self.min_geodesic, self.max_geodesic);
+        }
+        let s = (steps as f64 / self.curriculum_steps as f64).min(1.0);
+        let start = self.curriculum_start.min(self.max_geodesic);
+        (self.min_geodesic, start + s * (self.max_geodesic - start))
+    }
+}
+
+impl TaskParams {
+    pub fn for_skill(skill: Skill) -> TaskParams {
+        let base = TaskParams {
+            min_geodesic: 1.0,
+            max_geodesic: 10.0,
+            // habitat's PointNav challenge: 0.36 m (twice the agent radius).
+            success_distance: 0.36,
+            max_steps: 500,
+            explore_budget: 120,
+            success_reward: 2.5,
+            slack: 0.01,
+            curriculum_start: 2.5,
+            curriculum_steps: 200_000,
+        };
+        match skill {
+            Skill::PointNav | Skill::Explore => base,
+            // ObjectNav's success distance to a view point.
+            Skill::Reacher => TaskParams {
+                success_distance: 0.1,
+                max_steps: 150,
+                ..base
+            },
+            Skill::E2e => TaskParams {
+                success_distance: 0.1,
+                ..base
+            },
+        }
+    }
+}
+
+/// The scenes (and, for GoalReacher and E2E, the ObjectNav episodes)
+/// training draws from, with PointNav's goals.
+pub struct TaskData {
+    pub scenes: Vec<Arc<SimScene>>,
+    pub tasks: Vec<Task>,
+    /// Per scene: point goals with their geodesic fields, computed once
+    /// (an FMM per episode would cost more than the episode).
+    pub goals: Vec<Vec<PointGoal>>,
+    /// Per scene and level: the main island's cells, where episodes start.
+    pub main_cells: Vec<Vec<Vec<usize>>>,
+}
+
+pub struct PointGoal {
+    pub level: usize,
+    pub point: [f64; 3],
+    /// A landmark's navigable centre (else a random navigable point).
+    pub landmark: bool,
+    pub field: Arc<GoalField>,
+}
+
+impl TaskData {
+    /// Goals: every landmark's navigable centre and `random_goals`
+    /// points of each level's main island per scene (drawn with a
+    /// generator keyed by the scene's name).
+    pub fn new(scenes: Vec<Arc<SimScene>>, tasks: Vec<Task>, random_goals: usize) -> TaskData {
+        use rayon::prelude::*;
+        let main_cells: Vec<Vec<Vec<usize>>> = scenes
+            .iter()
+            .map(|scene| {
+                (0..scene.nav.levels.len())
+                    .map(|level| main_island_cells(scene, level))
+                    .collect()
+            })
+            .collect();
+        let goals = scenes
+            .iter()
+            .zip(&main_cells)
+            .map(|(scene, scene_cells)| {
+                let mut wanted: Vec<(usize, [f64; 3], bool)> = Vec::new();
+                for r in scene.landmarks.iter().flat_map(|l| l.rooms.iter()) {
+                    if let Some(c) = r.navigable_center {
+                        if r.level < scene.nav.levels.len() {
+                            wanted.push((r.level, c, true));
+                        }
+                    }
+                }
+                let mut rng = SplitMix64::keyed(0, &format!("pointnav-goals-{}", scene.name));
+                for (level, cells) in scene_cells.iter().enumerate() {
+                    if cells.is_empty() {
+                        continue;
+                    }
+                    for _ in 0..random_goals {
+                        let c = cells[rng.below(cells.len())];
+                        wanted.push((level, scene_point(scene, level, c), false));
+                    }
+                }
+                wanted
+                    .into_par_iter()
+                    .map(|(level, point, landmark)| PointGoal {
+                        level,
+                        point,
+                        landmark,
+                        field: Arc::new(point_field(scene, level, point)),
+                    })
+                    .collect()
+            })
+            .collect();
+        TaskData {
+            scenes,
+            tasks,
+            goals,
+            main_cells,
+        }
+    }
+}
+
+/// One finished episode's measures.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeStats {
+    pub reward: f64,
+    pub success: f64,
+    pub spl: f64,
+    pub soft_spl: f64,
+    pub distance_to_goal: f64,
+    pub area_m2: f64,
+    pub steps: usize,
+    pub collisions: usize,
+}
+
+/// What is needed to rebuild an environment mid-episode.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TaskState {
+    pub rng: u64,
+    pub scene: usize,
+    /// Index into `TaskData::tasks` (reacher, e2e).
+    pub task: Option<usize>,
+    pub start: [f64; 3],
+    pub start_rotation: [f64; 4],
+    pub goal: [f64; 3],
+    pub position: [f64; 3],
+    pub yaw: f64,
+    pub steps: usize,
+    pub collisions: usize,
+    pub path_length: f64,
+    pub start_distance: f64,
+    pub reward: f64,
+    pub seen: Vec<u64>,
+    pub seen_cells: usize,
+    pub prev_action: i64,
+}
+
+pub struct TaskEnv {
+    pub skill: Skill,
+    pub params: TaskParams,
+    pub config: Arc<SimConfig>,
+    pub data: Arc<TaskData>,
+    pub rng: SplitMix64,
+    pub env: Env,
+    scene: usize,
+    task: Option<usize>,
+    goal: [f64; 3],
+    reward: f64,
+    /// Navigable cells (of the episode's level) the depth camera has seen.
+    seen: Vec<u64>,
+    seen_cells: usize,
+    /// 0 at an episode's first step, else 1 + the last action's id.
+    pub prev_action: i64,
+    /// Environment steps the run has taken (the curriculum's clock, set
+    /// by the trainer before each rollout).
+    pub run_steps: u64,
+}
+
+/// The sensors a preset's network reads (the semantic camera only for
+/// the goal mask).
+pub fn sensors(preset: &Preset, camera_height: f64) -> SensorSuite {
+    let mut s = SensorSuite::objectnav(preset.net.width, preset.net.height, camera_height);
+    if !preset.image.rgb {
+        s.rgb = None;
+    }
+    if !preset.image.goal_mask {
+        s.semantic = None;
+    }
+    s
+}
+
+pub fn sim_config(preset: &Preset, params: &TaskParams, camera_height: f64) -> SimConfig {
+    SimConfig {
+        success_distance: params.success_distance,
+        success_rule: SuccessRule::Habitat,
+        max_steps: if preset.skill == Skill::Explore {
+            params.explore_budget
+        } else {
+            params.max_steps
+        },
+        sensors: sensors(preset, camera_height),
+        ..SimConfig::default()
+    }
+}
+
+fn main_island_cells(scene: &SimScene, level: usize) -> Vec<usize> {
+    let l = &scene.nav.levels[level];
+    (0..l.navigable.len())
+        .filter(|&c| l.navigable[c] && l.island[c] == 0)
+        .collect()
+}
+
+fn scene_point(scene: &SimScene, level: usize, c: usize) -> [f64; 3] {
+    let p = scene.nav.centre(c);
+    let l = &scene.nav.levels[level];
+    let y = if l.floor[c].is_finite() {
+        l.floor[c] as f64
+    } else {
+        l.height
+    };
+    [p[0], y, p[1]]
+}
+
+fn point_field(scene: &SimScene, level: usize, goal: [f64; 3]) -> GoalField {
+    GoalField {
+        level,
+        dist: scene.nav.geodesic(level, &[goal]),
+        view_points: vec![goal],
+    }
+}
+
+fn episode_at(id: String, scene: &SimScene, start: [f64; 3], yaw: f64, category: &str) -> Episode {
+    Episode {
+        episode_id: id,
+        scene_id: scene.name.clone(),
+        start_position: start,
+        start_rotation: export::yaw_rotation(yaw),
+        object_category: category.to_string(),
+        geodesic_distance: None,
+        goals: None,
+    }
+}
+
+/// Yaw that faces `to` from `from` (0 looks down −Z, positive left).
+fn yaw_towards(from: [f64; 3], to: [f64; 3]) -> f64 {
+    (-(to[0] - from[0])).atan2(-(to[2] - from[2]))
+}
+
+impl TaskEnv {
+    pub fn new(
+        skill: Skill,
+        params: TaskParams,
+        config: Arc<SimConfig>,
+        data: Arc<TaskData>,
+        mut rng: SplitMix64,
+    ) -> Result<TaskEnv, String> {
+        let (env, scene, task, goal) = sample(skill, &params, &config, &data, &mut rng, 0)?;
+        let mut t = TaskEnv {
+            skill,
+            params,
+            config,
+            data,
+            rng,
+            env,
+            scene,
+            task,
+            goal,
+            reward: 0.0,
+            seen: Vec::new(),
+            seen_cells: 0,
+            prev_action: 0,
+            run_steps: 0,
+        };
+        if skill == Skill::Explore {
+            let first = t.env.observe();
+            t.start_seen(&first);
+        }
+        Ok(t)
+    }
+
+    /// Explore's seen-area bitset for a new episode (empty for the other
+    /// skills), with the first frame's floor marked.
+    fn start_seen(&mut self, first: &Observation) {
+        self.seen.clear();
+        self.seen_cells = 0;
+        if self.skill == Skill::Explore {
+            let nav = &self.data.scenes[self.scene].nav;
+            self.seen = vec![0; (nav.width * nav.height).div_ceil(64)];
+            self.mark_seen(first);
+        }
+    }
+
+    pub fn observe(&self) -> Observation {
+        self.env.observe()
+    }
+
+    /// Applies `action`; returns the reward, and the finished episode's
+    /// measures when it ended (the environment has then already started
+    /// the next episode). `obs` is the observation after the step (the
+    /// next episode's first when it ended).
+    pub fn step(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
+        let before = self.env.distance;
+        self.env.step(action);
+        self.prev_action = 1 + action as i64;
+        let mut obs = self.env.observe();
+        let mut reward = -self.params.slack;
+        match self.skill {
+            Skill::Explore => {
+                let cell = self.data.scenes[self.scene].nav.cell;
+                let new = self.mark_seen(&obs);
+                reward += new as f64 * cell * cell;
+            }
+            _ => {
+                if before.is_finite() && self.env.distance.is_finite() {
+                    reward += before - self.env.distance;
+                }
+                if self.env.done && self.env.success() {
+                    reward += self.params.success_reward;
+                }
+            }
+        }
+        self.reward += reward;
+        if !self.env.done {
+            return (reward, None, obs);
+        }
+        let r = self.env.result();
+        let cell = self.data.scenes[self.scene].nav.cell;
+        let stats = EpisodeStats {
+            reward: self.reward,
+            success: r.success,
+            spl: r.spl,
+            soft_spl: r.soft_spl,
+            distance_to_goal: r.distance_to_goal,
+            area_m2: self.seen_cells as f64 * cell * cell,
+            steps: r.steps,
+            collisions: r.collisions,
+        };
+        obs = self.reset();
+        (reward, Some(stats), obs)
+    }
+
+    /// Starts the next episode; returns its first observation.
+    pub fn reset(&mut self) -> Observation {
+        // A scene without a usable episode was refused at construction;
+        // resampling from the same data cannot fail.
+        let (env, scene, task, goal) = sample(
+            self.skill,
+            &self.params,
+            &self.config,
+            &self.data,
+            &mut self.rng,
+            self.run_steps,
+        )
+        .expect("the task data had episodes at start");
+        self.env = env;
+        self.scene = scene;
+        self.task = task;
+        self.goal = goal;
+        self.reward = 0.0;
+        self.prev_action = 0;
+        let first = self.env.observe();
+        self.start_seen(&first);
+        first
+    }
+
+    /// Marks the navigable cells under the depth rays (from the agent to
+    /// each ray's hit, or to the depth range) as seen; returns how many
+    /// were new.
+    fn mark_seen(&mut self, obs: &Observation) -> usize {
+        let (Some(depth), Some(spec)) = (&obs.depth, &self.config.sensors.depth) else {
+            return 0;
+        };
+        let scene = &self.data.scenes[self.scene];
+        let nav = &scene.nav;
+        let level = &nav.levels[self.env.goal.level];
+        let cam = &spec.camera;
+        let t = (cam.hfov_deg.to_radians() / 2.0).tan();
+        let yaw = self.env.yaw;
+        let fwd = [-yaw.sin(), -yaw.cos()];
+        let right = [yaw.cos(), -yaw.sin()];
+        let at = [self.env.position[0], self.env.position[2]];
+        let mut new = 0;
+        // Every other column: the floor under neighbouring rays overlaps.
+        let j_mid = cam.height / 2;
+        for j in (j_mid..cam.height).step_by(2) {
+            for i in (0..cam.width).step_by(2) {
+                let v = depth[j * cam.width + i] as f64;
+                let d = if spec.normalize {
+                    spec.min_depth + v * (spec.max_depth - spec.min_depth)
+                } else {
+                    v
+                };
+                let d = if v <= 0.0 { spec.max_depth } else { d };
+                let x = (2.0 * (i as f64 + 0.5) / cam.width as f64 - 1.0) * t * d;
+                let end = [
+                    at[0] + d * fwd[0] + x * right[0],
+                    at[1] + d * fwd[1] + x * right[1],
+                ];
+                let len = (d * d + x * x).sqrt();
+                let n = (len / nav.cell).ceil() as usize;
+                for k in 0..=n {
+                    let s = k as f64 / n.max(1) as f64;
+                    let p = [at[0] + s * (end[0] - at[0]), at[1] + s * (end[1] - at[1])];
+                    let Some(c) = nav.cell_of(p) else { break };
+                    if !level.navigable[c] {
+                        continue;
+                    }
+                    let (w, b) = (c / 64, 1u64 << (c % 64));
+                    if self.seen[w] & b == 0 {
+                        self.seen[w] |= b;
+                        new += 1;
+                    }
+                }
+            }
+        }
+        self.seen_cells += new;
+        new
+    }
+
+    pub fn state(&self) -> TaskState {
+        TaskState {
+            rng: self.rng.state(),
+            scene: self.scene,
+            task: self.task,
+            start: self.env.episode.start_position,
+            start_rotation: self.env.episode.start_rotation,
+            goal: self.goal,
+            position: self.env.position,
+            yaw: self.env.yaw,
+            steps: self.env.steps,
+            collisions: self.env.collisions,
+            path_length: self.env.path_length,
+            start_distance: self.env.start_distance,
+            reward: self.reward,
+            seen: self.seen.clone(),
+            seen_cells: self.seen_cells,
+            prev_action: self.prev_action,
+        }
+    }
+
+    /// Rebuilds an environment saved with `state`.
+    pub fn restore(
+        skill: Skill,
+        params: TaskParams,
+        config: Arc<SimConfig>,
+        data: Arc<TaskData>,
+        s: &TaskState,
+    ) -> Result<TaskEnv, String> {
+        let scene_arc = data
+            .scenes
+            .get(s.scene)
+            .ok_or_else(|| {
+                format!(
+                    "checkpoint names scene {} of {}",
+                    s.scene,
+                    data.scenes.len()
+                )
+            })?
+            .clone();
+        let (episode, goal, category_id) = match s.task {
+            Some(i) => {
+                let task = data.tasks.get(i).ok_or_else(|| {
+                    format!("checkpoint names episode {i} of {}", data.tasks.len())
+                })?;
+                let mut e = task.episode.clone();
+                e.start_position = s.start;
+                e.start_rotation = s.start_rotation;
+                (e, task.goal.clone(), task.category_id)
+            }
+            None => {
+                let heights = scene_arc.nav.levels.iter().map(|l| l.height);
+                let level = landmarks::nav::level_for(heights, s.start[1])
+                    .ok_or("checkpoint start is off every level")?;
+                let mut e = episode_at("restored".into(), &scene_arc, s.start, 0.0, "");
+                e.start_rotation = s.start_rotation;
+                let field = match data.goals[s.scene]
+                    .iter()
+                    .find(|g| g.point == s.goal && g.level == level)
+                {
+                    Some(g) => g.field.clone(),
+                    None => Arc::new(point_field(&scene_arc, level, s.goal)),
+                };
+                (e, field, 0)
+            }
+        };
+        let cells = scene_arc.nav.width * scene_arc.nav.height;
+        if skill == Skill::Explore && s.seen.len() != cells.div_ceil(64) {
+            return Err(format!(
+                "seen-area bitset of {} words, the scene needs {}",
+                s.seen.len(),
+                cells.div_ceil(64)
+            ));
+        }
+        let mut env = Env::new(scene_arc, config.clone(), episode, goal, category_id)
+            .map_err(|e| e.to_string())?;
+        env.position = s.position;
+        env.yaw = s.yaw;
+        env.steps = s.steps;
+        env.collisions = s.collisions;
+        env.path_length = s.path_length;
+        env.start_distance = s.start_distance;
+        env.distance = env.goal.at(&env.scene, env.position);
+        Ok(TaskEnv {
+            skill,
+            params,
+            config,
+            data,
+            rng: SplitMix64::from_state(s.rng),
+            env,
+            scene: s.scene,
+            task: s.task,
+            goal: s.goal,
+            reward: s.reward,
+            seen: s.seen.clone(),
+            seen_cells: s.seen_cells,
+            prev_action: s.prev_action,
+            run_steps: 0,
+        })
+    }
+}
+
+type Sampled = (Env, usize, Option<usize>, [f64; 3]);
+
+/// Draws the next episode (up to 200 tries: a draw can fall outside the
+/// geodesic range or see nothing of its goal).
+fn sample(
+    skill: Skill,
+    p: &TaskParams,
+    config: &Arc<SimConfig>,
+    data: &TaskData,
+    rng: &mut SplitMix64,
+    run_steps: u64,
+) -> Result<Sampled, String> {
+    let (min_geodesic, max_geodesic) = p.geodesic_range(run_steps);
+    for attempt in 0..200 {
+        let id = format!("{}-{attempt}", rng.state());
+        match skill {
+            Skill::PointNav | Skill::Explore => {
+                if data.scenes.is_empty() {
+                    return Err("no scenes to train on".into());
+                }
+                let si = rng.below(data.scenes.len());
+                let scene = &data.scenes[si];
+                let pool = &data.goals[si];
+                if pool.is_empty() {
+                    continue;
+                }
+                // Half the goals are landmark centres where the scene has
+                // landmarks (HLPO's PointNav drives to them).
+                let landmarks: Vec<&PointGoal> = pool.iter().filter(|g| g.landmark).collect();
+                let g = if !landmarks.is_empty() && rng.f64() < 0.5 {
+                    landmarks[rng.below(landmarks.len())]
+                } else {
+                    &pool[rng.below(pool.len())]
+                };
+                let level = g.level;
+                let cells = &data.main_cells[si][level];
+                let yaw = (rng.f64() * 2.0 - 1.0) * std::f64::consts::PI;
+                let start = if skill == Skill::Explore {
+                    // A start inside a room when the scene has landmarks.
+                    let rooms: Vec<&landmarks::file::Room> = scene
+                        .landmarks
+                        .iter()
+                        .flat_map(|l| l.rooms.iter())
+                        .filter(|r| r.level == level && !r.polygon.is_empty())
+                        .collect();
+                    let inside: Vec<usize> = if rooms.is_empty() {
+                        cells.clone()
+                    } else {
+                        let r = rooms[rng.below(rooms.len())];
+                        cells
+                            .iter()
+                            .copied()
+                            .filter(|&c| landmarks::file::contains(&r.polygon, scene.nav.centre(c)))
+                            .collect()
+                    };
+                    if inside.is_empty() {
+                        continue;
+                    }
+                    scene_point(scene, level, inside[rng.below(inside.len())])
+                } else {
+                    scene_point(scene, level, cells[rng.below(cells.len())])
+                };
+                let episode = episode_at(id, scene, start, yaw, "");
+                let Ok(env) = Env::new(scene.clone(), config.clone(), episode, g.field.clone(), 0)
+                else {
+                    continue;
+                };
+                if skill == Skill::PointNav
+                    && !(min_geodesic..=max_geodesic).contains(&env.start_distance)
+                {
+                    continue;
+                }
+                return Ok((env, si, None, g.point));
+            }
+            Skill::Reacher | Skill::E2e => {
+                if data.tasks.is_empty() {
+                    return Err("the dataset split has no usable episodes".into());
+                }
+                let ti = rng.below(data.tasks.len());
+                let task = &data.tasks[ti];
+                let si = data
+                    .scenes
+                    .iter()
+                    .position(|s| Arc::ptr_eq(s, &task.scene))
+                    .expect("task scenes are in the scene list");
+                if skill == Skill::E2e {
+                    let Ok(env) = Env::new(
+                        task.scene.clone(),
+                        config.clone(),
+                        task.episode.clone(),
+                        task.goal.clone(),
+                        task.category_id,
+                    ) else {
+                        continue;
+                    };
+                    return Ok((env, si, Some(ti), task.episode.start_position));
+                }
+                // GoalReacher: a start 0.5–3 m (geodesic) from the goal's
+                // view points, facing the nearest goal object, that sees it.
+                let scene = &task.scene;
+                let level = task.goal.level;
+                let cells: Vec<usize> = data.main_cells[si][level]
+                    .iter()
+                    .copied()
+                    .filter(|&c| (0.5..=3.0).contains(&task.goal.dist[c]))
+                    .collect();
+                if cells.is_empty() {
+                    continue;
+                }
+                let start = scene_point(scene, level, cells[rng.below(cells.len())]);
+                let Some(target) = task
+                    .episode
+                    .goals
+                    .iter()
+                    .flat_map(|g| g.iter())
+                    .map(|g| g.position)
+                    .min_by(|a, b| {
+                        let da = (a[0] - start[0]).hypot(a[2] - start[2]);
+                        let db = (b[0] - start[0]).hypot(b[2] - start[2]);
+                        da.total_cmp(&db)
+                    })
+                else {
+                    continue;
+                };
+                let yaw = yaw_towards(start, target);
+                let mut episode = task.episode.clone();
+                episode.episode_id = id;
+                episode.start_position = start;
+                episode.start_rotation = export::yaw_rotation(yaw);
+                let Ok(env) = Env::new(
+                    task.scene.clone(),
+                    config.clone(),
+                    episode,
+                    task.goal.clone(),
+                    task.category_id,
+                ) else {
+                    continue;
+                };
+                let sees = env
+                    .observe()
+                    .goal_mask
+                    .is_some_and(|m| m.iter().filter(|&&b| b).count() >= 2);
+                if !sees {
+                    continue;
+                }
+                return Ok((env, si, Some(ti), start));
+            }
+        }
+    }
+    Err(format!(
+        "no {} episode could be drawn in 200 tries (geodesic range {}–{} m)",
+        skill.name(),
+        min_geodesic,
+        max_geodesic
+    ))
+}
+
+/// The goal category's index for the E2E network's embedding (0 for
+/// none or an unknown one).
+pub fn category_index(name: &str) -> i64 {
+    scene::vocab::OBJECTNAV_CATEGORIES
+        .iter()
+        .position(|(c, _)| *c == name)
+        .unwrap_or(0) as i64
+}
+
+/// The network's inputs from one observation: the image, channel-major
+/// (depth, then RGB, then the goal mask, each in [0, 1]), and the vector.
+pub fn encode(
+    preset: &Preset,
+    env: &Env,
+    goal: [f64; 3],
+    obs: &Observation,
+    frame: &mut Vec<f32>,
+    vector: &mut Vec<f32>,
+) {
+    encode_image(preset, obs, frame);
+    encode_vector(preset, env, goal, obs, vector);
+}
+
+/// The image part of `encode`.
+pub fn encode_image(preset: &Preset, obs: &Observation, frame: &mut Vec<f32>) {
+    let n = preset.net.width * preset.net.height;
+    if preset.image.depth {
+        match &obs.depth {
+            Some(d) => frame.extend(d.iter().map(|v| v.clamp(0.0, 1.0))),
+            None => frame.extend(std::iter::repeat_n(0.0, n)),
+        }
+    }
+    if preset.image.rgb {
+        for ch in 0..3 {
+            match &obs.rgb {
+                Some(rgb) => frame.extend(rgb.iter().map(|p| p[ch] as f32 / 255.0)),
+                None => frame.extend(std::iter::repeat_n(0.0, n)),
+            }
+        }
+    }
+    if preset.image.goal_mask {
+        match &obs.goal_mask {
+            Some(m) => frame.extend(m.iter().map(|&b| b as u8 as f32)),
+            None => frame.extend(std::iter::repeat_n(0.0, n)),
+        }
+    }
+}
+
+/// The vector part of `encode`.
+fn encode_vector(
+    preset: &Preset,
+    env: &Env,
+    goal: [f64; 3],
+    obs: &Observation,
+    vector: &mut Vec<f32>,
+) {
+    match preset.skill {
+        Skill::PointNav => {
+            // habitat's PointGoalWithGPSCompass: (ρ, φ) in the agent's frame
+            // (φ positive to the left), fed as (ρ, cos φ, sin φ).
+            let yaw = env.yaw;
+            let d = [goal[0] - env.position[0], goal[2] - env.position[2]];
+            let ahead = -d[0] * yaw.sin() - d[1] * yaw.cos();
+            let left = -d[0] * yaw.cos() + d[1] * yaw.sin();
+            let rho = ahead.hypot(left);
+            let phi = left.atan2(ahead);
+            vector.extend([rho as f32, phi.cos() as f32, phi.sin() as f32]);
+        }
+        _ => vector.extend([obs.gps[0], obs.gps[1], obs.compass.cos(), obs.compass.sin()]),
+    }
+}
+
+impl TaskEnv {
+    pub fn encode(
+        &self,
+        preset: &Preset,
+        obs: &Observation,
+        frame: &mut Vec<f32>,
+        vector: &mut Vec<f32>,
+    ) {
+        encode(preset, &self.env, self.goal, obs, frame, vector)
+    }
+}

@@ -1,0 +1,614 @@
+//! The `hlpo` command: its arguments (string choices are `ValueEnum`s, so
+//! clap lists them and refuses others), their checks, and the calls into
+//! `sim`, `agents`, `hlpo-rl` and `pipeline`. The binary only calls
+//! [`main`].
+
+use agents::eval::{self, RecordOptions};
+use agents::registry;
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sim::env::{SimConfig, SuccessRule};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "hlpo",
+    version,
+    about = "ObjectNav simulation, agents and evaluation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run agents on a dataset split and report habitat-lab's measures.
+    Eval(EvalArgs),
+    /// Train a skill (pointnav, explore, reacher) or the E2E baseline
+    /// (e2e) with PPO / DD-PPO.
+    Train(TrainArgs),
+    /// The whole chain, scans to evaluated agents and a report folder, by
+    /// running each stage's tool (the embedded sample unless --scans).
+    Pipeline(PipelineArgs),
+}
+
+#[derive(clap::Args)]
+struct PipelineArgs {
+    /// Scan or mesh exports (E57, PTX, PTS, LAS/LAZ, PLY, OBJ, glb); none:
+    /// the embedded virtual sample.
+    #[arg(long, num_args = 1..)]
+    scans: Vec<PathBuf>,
+    /// Object annotations (objects.json) for the scans: ObjectNav goals.
+    #[arg(long)]
+    objects: Option<PathBuf>,
+    /// Output folder (scene/, episodes/, eval/, report/, …).
+    #[arg(long, default_value = "sample")]
+    out: PathBuf,
+    /// An object-to-room statistic instead of the one from the embedded
+    /// AI2-THOR houses.
+    #[arg(long)]
+    room_stats: Option<PathBuf>,
+    /// The robot's URDF (default: Habitat's ObjectNav agent): the landmarks,
+    /// episodes and evaluation are for its body.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    #[arg(long, default_value_t = 1000)]
+    episodes_per_scene: usize,
+    /// Episodes each agent is evaluated on.
+    #[arg(long, default_value_t = 50)]
+    eval_episodes: usize,
+    /// Episodes recorded per agent and semantic mode (MCAP + trajectory
+    /// map; an MCAP is a few MB).
+    #[arg(long, default_value_t = 2)]
+    record_episodes: usize,
+    /// Trained policies for the RL agents, SKILL=RUN (repeatable); none
+    /// given: the runs in OUT/runs/SKILL that exist.
+    #[arg(long)]
+    policy: Vec<String>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Rerun every stage even when its outputs are current.
+    #[arg(long)]
+    force: bool,
+    #[arg(long)]
+    json: bool,
+}
+
+/// What `hlpo train` trains.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SkillArg {
+    Pointnav,
+    Explore,
+    Reacher,
+    /// The end-to-end baseline's single policy.
+    E2e,
+}
+
+impl SkillArg {
+    fn skill(self) -> hlpo_rl::presets::Skill {
+        use hlpo_rl::presets::Skill;
+        match self {
+            SkillArg::Pointnav => Skill::PointNav,
+            SkillArg::Explore => Skill::Explore,
+            SkillArg::Reacher => Skill::Reacher,
+            SkillArg::E2e => Skill::E2e,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum PresetArg {
+    /// Small images and networks for a laptop-class CPU.
+    CpuSmall,
+    /// The paper's supplementary settings.
+    Paper,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum DeviceArg {
+    Cpu,
+    /// burn's CUDA backend (a build with `--features cuda`).
+    Cuda,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SuccessArg {
+    /// Stop within --success-distance of a view point.
+    Habitat,
+    /// Stop within 1 m of a visible object of the category.
+    Paper,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum SemanticArg {
+    /// The semantic camera's ground truth.
+    Gt,
+    /// The "learned semantic" noise model (--noise-*).
+    Noisy,
+}
+
+impl SemanticArg {
+    fn name(self) -> &'static str {
+        match self {
+            SemanticArg::Gt => "gt",
+            SemanticArg::Noisy => "noisy",
+        }
+    }
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    #[arg(value_enum)]
+    skill: SkillArg,
+    /// Dataset folder (ObjectNav-v1); its split's scenes are trained on.
+    #[arg(long)]
+    dataset: PathBuf,
+    #[arg(long, default_value = "train")]
+    split: String,
+    /// Where `scene_id`s are looked up; default: the dataset's parent.
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = PresetArg::CpuSmall)]
+    preset: PresetArg,
+    /// The run folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Environment steps, over all workers.
+    #[arg(long, default_value_t = 100_000)]
+    steps: u64,
+    /// DD-PPO workers, each with the preset's environments: threads of this
+    /// process (default 1), or under `mpirun -np N` (a build with
+    /// `--features mpi`) one per MPI process, N.
+    #[arg(long)]
+    workers: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Continue the run in --out from its checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Checkpoint every N updates.
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
+    #[arg(long, value_enum, default_value_t = DeviceArg::Cpu)]
+    device: DeviceArg,
+    /// Environments per worker (default: the preset's).
+    #[arg(long)]
+    envs: Option<usize>,
+    /// The robot body (default: habitat's ObjectNav agent); it must be the
+    /// body the dataset's episodes and the scenes' landmarks were made for.
+    #[command(flatten)]
+    body: landmarks::body::BodyArgs,
+    /// Print the last update's metrics as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Dataset folder (ObjectNav-v1: `{split}/{split}.json.gz`).
+    #[arg(long)]
+    dataset: PathBuf,
+    #[arg(long)]
+    split: String,
+    /// Where `scene_id`s are looked up (habitat's `scenes_dir`); default:
+    /// the dataset folder's parent.
+    #[arg(long)]
+    scenes: Option<PathBuf>,
+    #[arg(long, help = registry::help())]
+    agent: String,
+    /// The first N episodes of the split (all by default).
+    #[arg(long)]
+    episodes: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// One MCAP recording and one top-down picture per episode here
+    /// (`DIR/<agent>/episode_<scene>_<id>.{mcap,png}`).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// How many episodes (the first ones) `--record` records.
+    #[arg(long, default_value_t = 20)]
+    record_episodes: usize,
+    /// Per-episode rows (`episodes_<agent>.jsonl`) and the summary here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The success rule.
+    #[arg(long, value_enum, default_value_t = SuccessArg::Habitat)]
+    success: SuccessArg,
+    #[arg(long, default_value_t = 0.1)]
+    success_distance: f64,
+    #[arg(long, default_value_t = 500)]
+    max_steps: usize,
+    /// Add habitat's `look_up`/`look_down` (30°) to the action space.
+    #[arg(long)]
+    tilt: bool,
+    /// The robot body (default: habitat's ObjectNav agent); it must be the
+    /// body the dataset's episodes and the scenes' landmarks were made for.
+    #[command(flatten)]
+    body: landmarks::body::BodyArgs,
+    /// Semantic sensor modes, comma-separated, each a column of the report.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "gt")]
+    semantic: Vec<SemanticArg>,
+    /// The noisy semantic model's rates: per-frame miss of a goal in view,
+    /// per-frame false blob, per-episode confusion of another object.
+    #[arg(long, default_value_t = 0.3)]
+    noise_miss: f64,
+    #[arg(long, default_value_t = 0.1)]
+    noise_false_positive: f64,
+    #[arg(long, default_value_t = 0.03)]
+    noise_confusion: f64,
+    /// The object-to-room statistic (`roomstats`) HLPO's global policy
+    /// ranks landmarks with.
+    #[arg(long)]
+    room_stats: Option<PathBuf>,
+    /// A trained policy for the RL agents, as SKILL=RUN (`hlpo train`'s
+    /// run folder): pointnav, explore and reacher for `hlpo`, explore and
+    /// reacher for `2rl`, e2e for `e2e-rl`. Repeatable.
+    #[arg(long)]
+    policy: Vec<String>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// Parses the command line and runs the command; errors printed once.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Eval(a) => eval_cmd(a),
+        Command::Train(a) => train_cmd(a),
+        Command::Pipeline(a) => pipeline_cmd(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn scenes_dir_for(dataset: &std::path::Path, scenes: &Option<PathBuf>) -> Result<PathBuf> {
+    Ok(match scenes {
+        Some(d) => d.clone(),
+        None => dataset
+            .canonicalize()
+            .with_context(|| format!("{}: cannot open", dataset.display()))?
+            .parent()
+            .map(|p| p.to_owned())
+            .unwrap_or_else(|| PathBuf::from(".")),
+    })
+}
+
+/// A `--policy SKILL=RUN` argument.
+fn parse_policy(spec: &str) -> Result<(&str, &str)> {
+    spec.split_once('=')
+        .with_context(|| format!("--policy `{spec}`: expected SKILL=RUN"))
+}
+
+fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
+    let tools = std::env::current_exe()
+        .context("cannot find this executable")?
+        .parent()
+        .map(|p| p.to_owned())
+        .unwrap_or_default();
+    let mut policies = Vec::new();
+    for p in &a.policy {
+        let (skill, run) = parse_policy(p)?;
+        policies.push((skill.to_string(), PathBuf::from(run)));
+    }
+    if a.eval_episodes == 0 || a.episodes_per_scene == 0 {
+        bail!("--eval-episodes and --episodes-per-scene must be at least 1");
+    }
+    let opts = pipeline::Options {
+        scans: a.scans,
+        objects: a.objects,
+        out: a.out,
+        room_stats: a.room_stats,
+        urdf: a.urdf,
+        episodes_per_scene: a.episodes_per_scene,
+        eval_episodes: a.eval_episodes,
+        record_episodes: a.record_episodes,
+        policies,
+        seed: a.seed,
+        force: a.force,
+        tools,
+    };
+    let started = std::time::Instant::now();
+    let report = pipeline::run(&opts)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let reused = report.stages.iter().filter(|s| s.reused).count();
+        println!(
+            "{} stages ({} reused) in {:.0} s; report: {}",
+            report.stages.len(),
+            reused,
+            started.elapsed().as_secs_f64(),
+            report.report.join("summary.md").display()
+        );
+    }
+    Ok(())
+}
+
+fn train_cmd(a: TrainArgs) -> Result<()> {
+    use hlpo_rl::{comm, presets, tasks, train};
+    // First: under mpirun, every process must join the one run or stop.
+    let processes = comm::from_launcher().map_err(|e| anyhow::anyhow!(e))?;
+    let (rank, world) = processes.as_ref().map_or((0, 1), |p| (p.rank(), p.size()));
+    let workers = match (a.workers, &processes) {
+        (Some(w), Some(_)) if w != world => bail!(
+            "--workers {w} under an MPI launcher of {world} processes: one worker per process (leave --workers out)"
+        ),
+        (_, Some(_)) => world,
+        (w, None) => w.unwrap_or(1),
+    };
+    let skill = a.skill.skill();
+    let preset_name = match a.preset {
+        PresetArg::CpuSmall => "cpu-small",
+        PresetArg::Paper => "paper",
+    };
+    let mut preset = presets::preset(preset_name, skill).expect("every PresetArg is a preset");
+    if let Some(n) = a.envs {
+        preset.envs = n;
+    }
+    let device_kind = match a.device {
+        DeviceArg::Cpu => train::DeviceKind::Cpu,
+        DeviceArg::Cuda => train::DeviceKind::Cuda,
+    };
+    let device = train::device(device_kind).map_err(|e| anyhow::anyhow!(e))?;
+    let agent_model = a.body.given()?.unwrap_or_default();
+    let scenes_dir = scenes_dir_for(&a.dataset, &a.scenes)?;
+    let data = train::load_data(&a.dataset, &a.split, &scenes_dir, &agent_model, skill)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.dataset.display()))?;
+    let config = train::TrainConfig {
+        task: tasks::TaskParams::for_skill(skill),
+        preset,
+        workers,
+        seed: a.seed,
+        steps: a.steps,
+        checkpoint_every: a.checkpoint_every,
+        window: 100,
+    };
+    let bar = if std::io::stderr().is_terminal() && rank == 0 {
+        ProgressBar::new(a.steps)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
+        )
+        .expect("template"),
+    );
+    bar.set_prefix(skill.name());
+    let opts = train::RunOptions {
+        config,
+        out: a.out.clone(),
+        resume: a.resume,
+        device,
+        processes,
+    };
+    let mut last = None;
+    let t = train::run(opts, std::sync::Arc::new(data), &mut |m| {
+        bar.set_position(m.env_steps);
+        bar.set_message(format!(
+            "success {:.2} SPL {:.2} reward {:.2}",
+            m.success, m.spl, m.reward
+        ));
+        if !bar.is_hidden() || rank != 0 {
+            return;
+        }
+        if m.update % 10 == 0 {
+            eprintln!(
+                "update {} ({} steps): success {:.3} SPL {:.3} distance {:.2} area {:.1} reward {:.2}, {:.0} env steps/s",
+                m.update, m.env_steps, m.success, m.spl, m.distance_to_goal, m.area_m2, m.reward,
+                m.env_steps_per_s.unwrap_or(0.0)
+            );
+        }
+        last = Some(m.clone());
+    })?;
+    bar.finish_and_clear();
+    let m = t.history.last().cloned().or(last);
+    if rank != 0 {
+        return Ok(());
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else if let Some(m) = m {
+        eprintln!(
+            "{}: {} updates, {} steps: success {:.3} SPL {:.3} distance to goal {:.2} m, area {:.1} m² → {}",
+            skill.name(), m.update, m.env_steps, m.success, m.spl, m.distance_to_goal, m.area_m2, a.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn eval_cmd(a: EvalArgs) -> Result<()> {
+    let agent_model = a.body.given()?.unwrap_or_default();
+    let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
+    let ctx = agents::agent::AgentContext {
+        room_stats: match &a.room_stats {
+            Some(p) => {
+                let bytes =
+                    std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
+                let s = landmarks::room_stats::RoomStats::parse(&bytes)
+                    .with_context(|| format!("{}: not a room statistic", p.display()))?;
+                Some(std::sync::Arc::new(s))
+            }
+            None => None,
+        },
+        policies: {
+            let mut m = std::collections::BTreeMap::new();
+            for spec in &a.policy {
+                let (skill, run) = parse_policy(spec)?;
+                let loaded = hlpo_rl::policy::LoadedPolicy::load(std::path::Path::new(run))
+                    .map_err(|e| anyhow::anyhow!("--policy {spec}: {e}"))?;
+                if loaded.skill().name() != skill {
+                    bail!(
+                        "--policy {spec}: that run trained {}, not {skill}",
+                        loaded.skill().name()
+                    );
+                }
+                m.insert(
+                    skill.to_string(),
+                    std::sync::Arc::new(loaded) as std::sync::Arc<dyn agents::agent::TrainedPolicy>,
+                );
+            }
+            m
+        },
+    };
+    let mut modes: Vec<SemanticArg> = Vec::new();
+    for m in &a.semantic {
+        if !modes.contains(m) {
+            modes.push(*m);
+        }
+    }
+    for n in &names {
+        let missing: Vec<&str> = registry::policies_needed(n)
+            .iter()
+            .copied()
+            .filter(|k| !ctx.policies.contains_key(*k))
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "--agent {n} needs trained policies: pass --policy {}",
+                missing
+                    .iter()
+                    .map(|k| format!("{k}=RUN"))
+                    .collect::<Vec<_>>()
+                    .join(" --policy ")
+            );
+        }
+        if registry::entry(n).is_none() {
+            bail!(
+                "--agent: unknown agent `{n}` (known: {})",
+                registry::names()
+            );
+        }
+    }
+    let rule = match a.success {
+        SuccessArg::Habitat => SuccessRule::Habitat,
+        SuccessArg::Paper => SuccessRule::Paper { radius: 1.0 },
+    };
+    for (name, v) in [
+        ("--noise-miss", a.noise_miss),
+        ("--noise-false-positive", a.noise_false_positive),
+        ("--noise-confusion", a.noise_confusion),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            bail!("{name} {v} is not a probability");
+        }
+    }
+    if !(a.success_distance.is_finite() && a.success_distance > 0.0) || a.max_steps == 0 {
+        bail!("--success-distance must be > 0 and --max-steps ≥ 1");
+    }
+    let config = SimConfig {
+        success_rule: rule,
+        success_distance: a.success_distance,
+        max_steps: a.max_steps,
+        tilt: a.tilt,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let ds = sim::dataset::Dataset::read(&a.dataset, &a.split)?;
+    let scenes_dir = match &a.scenes {
+        Some(d) => d.clone(),
+        None => a
+            .dataset
+            .canonicalize()
+            .with_context(|| format!("{}: cannot open", a.dataset.display()))?
+            .parent()
+            .map(|p| p.to_owned())
+            .unwrap_or_else(|| PathBuf::from(".")),
+    };
+    let prepared = sim::prepare::prepare(&ds, &scenes_dir, &agent_model, a.episodes)?;
+    let mut summaries = Vec::new();
+    for mode in &modes {
+        let mut config = config.clone();
+        let mode = mode.name();
+        if mode == "noisy" {
+            config.semantic_noise = Some(sim::noise::SemanticNoise {
+                miss: a.noise_miss,
+                false_positive: a.noise_false_positive,
+                confusion: a.noise_confusion,
+                ..Default::default()
+            });
+        }
+        for name in &names {
+            let tag = if mode == "gt" {
+                name.clone()
+            } else {
+                format!("{name}-{mode}")
+            };
+            let record = RecordOptions {
+                mcap: a.record.as_ref().map(|d| d.join(&tag)),
+                pictures: a.record.as_ref().map(|d| d.join(&tag)),
+                episodes: a.record_episodes,
+            };
+            if let Some(d) = &record.mcap {
+                std::fs::create_dir_all(d)
+                    .with_context(|| format!("{}: cannot create", d.display()))?;
+            }
+            let bar = if std::io::stderr().is_terminal() {
+                ProgressBar::new(prepared.tasks.len() as u64)
+            } else {
+                ProgressBar::hidden()
+            };
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{prefix} {bar:30} {pos}/{len} episodes {per_sec} ETA {eta}",
+                )
+                .expect("template"),
+            );
+            bar.set_prefix(tag.clone());
+            let make = registry::factory(name, &ctx).expect("agent and its policies checked");
+            let results = eval::run(&prepared.tasks, &config, &*make, &record, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            let summary = eval::summarise(name, mode, &results, &prepared.skipped);
+            if let Some(out) = &a.out {
+                std::fs::create_dir_all(out)
+                    .with_context(|| format!("{}: cannot create", out.display()))?;
+                let mut rows = String::new();
+                for r in &results {
+                    rows += &serde_json::to_string(r)?;
+                    rows.push('\n');
+                }
+                scene::output::write_atomic(
+                    &out.join(format!("episodes_{tag}.jsonl")),
+                    rows.as_bytes(),
+                )?;
+            }
+            summaries.push(summary);
+        }
+    }
+    if let Some(out) = &a.out {
+        let rows = serde_json::to_value(&summaries)?;
+        scene::output::write_json(&out.join("summary.json"), &rows)?;
+        scene::output::write_json(&out.join("results.json"), &rows)?;
+        scene::output::write_atomic(
+            &out.join("results.md"),
+            eval::results_markdown(&summaries).as_bytes(),
+        )?;
+    }
+    if a.json {
+        if summaries.len() == 1 {
+            println!("{}", serde_json::to_string(&summaries[0])?);
+        } else {
+            println!("{}", serde_json::to_string(&summaries)?);
+        }
+    } else {
+        for s in &summaries {
+            eprintln!(
+                "{} ({}): {} episodes, success {:.3}, SPL {:.3}, SoftSPL {:.3}, distance to goal {:.2} m, {:.1} steps, {:.1} collisions",
+                s.agent, s.semantic, s.episodes, s.success, s.spl, s.soft_spl, s.distance_to_goal, s.steps, s.collisions
+            );
+        }
+        for (why, n) in &prepared.skipped {
+            eprintln!("skipped {n} episodes: {why}");
+        }
+    }
+    Ok(())
+}

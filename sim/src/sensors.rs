@@ -1,0 +1,236 @@
+//! Pinhole cameras rendered by ray casting: depth (planar, habitat's
+//! clipping and normalisation), RGB (texture at the hit), semantic (HM3D
+//! instance ids) and the goal mask. Cameras share hits when their
+//! resolution, field of view and pose agree.
+
+use crate::raycast::{Hit, PACKET};
+use crate::world::SimScene;
+use rayon::prelude::*;
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CameraSpec {
+    pub width: usize,
+    pub height: usize,
+    pub hfov_deg: f64,
+    /// In the agent frame as habitat gives sensor positions: x right,
+    /// y up, z backwards; habitat's ObjectNav sensors sit at [0, 0.88, 0].
+    pub position: [f64; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DepthSpec {
+    pub camera: CameraSpec,
+    pub min_depth: f64,
+    pub max_depth: f64,
+    /// Habitat's `normalize_depth`: (d − min) / (max − min) in [0, 1].
+    pub normalize: bool,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SensorSuite {
+    pub depth: Option<DepthSpec>,
+    pub rgb: Option<CameraSpec>,
+    pub semantic: Option<CameraSpec>,
+}
+
+impl SensorSuite {
+    /// Habitat's ObjectNav sensors (hfov 79°, 0.88 m, depth 0.5–5 m
+    /// normalised) at `width` × `height`.
+    pub fn objectnav(width: usize, height: usize, camera_height: f64) -> SensorSuite {
+        let camera = CameraSpec {
+            width,
+            height,
+            hfov_deg: 79.0,
+            position: [0.0, camera_height, 0.0],
+        };
+        SensorSuite {
+            depth: Some(DepthSpec {
+                camera: camera.clone(),
+                min_depth: 0.5,
+                max_depth: 5.0,
+                normalize: true,
+            }),
+            rgb: Some(camera.clone()),
+            semantic: Some(camera),
+        }
+    }
+}
+
+/// A camera pose in the scene: eye and the yaw (about +Y, 0 looking down
+/// −Z, positive turning left) and pitch (positive looking up).
+#[derive(Clone, Copy, Debug)]
+pub struct Pose {
+    pub eye: [f64; 3],
+    pub yaw: f64,
+    pub pitch: f64,
+}
+
+impl Pose {
+    /// Forward, right and up unit vectors.
+    pub fn basis(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        let f = [-sy * cp, sp, -cy * cp];
+        let r = [cy, 0.0, -sy];
+        let u = [
+            r[1] * f[2] - r[2] * f[1],
+            r[2] * f[0] - r[0] * f[2],
+            r[0] * f[1] - r[1] * f[0],
+        ];
+        (f, r, u)
+    }
+}
+
+/// The camera of `spec` on an agent at `position` (on the floor) with `yaw`
+/// and head `pitch`.
+pub fn camera_pose(spec: &CameraSpec, position: [f64; 3], yaw: f64, pitch: f64) -> Pose {
+    let (sy, cy) = yaw.sin_cos();
+    let [x, y, z] = spec.position;
+    // Agent frame → scene: x right, z back, rotated by yaw about +Y.
+    let eye = [
+        position[0] + x * cy + z * sy,
+        position[1] + y,
+        position[2] - x * sy + z * cy,
+    ];
+    Pose { eye, yaw, pitch }
+}
+
+/// Ray directions scaled so that the forward component is 1: the hit
+/// distance along them is the planar depth habitat reports.
+pub fn ray(spec: &CameraSpec, pose: &Pose, i: usize, j: usize) -> [f32; 3] {
+    let (f, r, u) = pose.basis();
+    let t = (spec.hfov_deg.to_radians() / 2.0).tan();
+    let x = (2.0 * (i as f64 + 0.5) / spec.width as f64 - 1.0) * t;
+    let y = (1.0 - 2.0 * (j as f64 + 0.5) / spec.height as f64) * t * spec.height as f64
+        / spec.width as f64;
+    [0, 1, 2].map(|k| (f[k] + x * r[k] + y * u[k]) as f32)
+}
+
+/// Hits of every pixel, row by row from the top-left, cast in 4 × 4 tiles
+/// (one ray packet each).
+pub fn render_hits(scene: &SimScene, spec: &CameraSpec, pose: &Pose) -> Vec<Option<Hit>> {
+    let eye = pose.eye.map(|v| v as f32);
+    let (w, h) = (spec.width, spec.height);
+    let mut out = vec![None; w * h];
+    let tile_rows = |(tj, band): (usize, &mut [Option<Hit>])| {
+        let mut dirs = Vec::with_capacity(PACKET);
+        let mut at = Vec::with_capacity(PACKET);
+        for ti in 0..w.div_ceil(4) {
+            dirs.clear();
+            at.clear();
+            for dj in 0..4 {
+                for di in 0..4 {
+                    let (i, j) = (ti * 4 + di, tj * 4 + dj);
+                    if i < w && j < h {
+                        dirs.push(ray(spec, pose, i, j));
+                        at.push((j - tj * 4) * w + i);
+                    }
+                }
+            }
+            let hits = scene.bvh.cast_packet(eye, &dirs, f32::INFINITY);
+            for (k, &p) in at.iter().enumerate() {
+                band[p] = hits[k];
+            }
+        }
+    };
+    // Small images: one thread (environments are the parallel unit).
+    if w * h >= 64 * 1024 {
+        out.par_chunks_mut(4 * w).enumerate().for_each(tile_rows);
+    } else {
+        out.chunks_mut(4 * w).enumerate().for_each(tile_rows);
+    }
+    out
+}
+
+/// Habitat's depth: 0 where nothing is hit, clipped to [min, max], then
+/// normalised when asked.
+pub fn depth_from(spec: &DepthSpec, hits: &[Option<Hit>]) -> Vec<f32> {
+    let (lo, hi) = (spec.min_depth as f32, spec.max_depth as f32);
+    hits.iter()
+        .map(|h| {
+            let d = h.map_or(0.0, |h| h.t).clamp(lo, hi);
+            if spec.normalize {
+                (d - lo) / (hi - lo)
+            } else {
+                d
+            }
+        })
+        .collect()
+}
+
+pub fn rgb_from(scene: &SimScene, hits: &[Option<Hit>]) -> Vec<[u8; 3]> {
+    hits.iter()
+        .map(|h| h.as_ref().map_or([0, 0, 0], |h| scene.color_at(h)))
+        .collect()
+}
+
+pub fn semantic_from(scene: &SimScene, hits: &[Option<Hit>]) -> Vec<u32> {
+    hits.iter()
+        .map(|h| h.map_or(0, |h| scene.instance[h.triangle as usize]))
+        .collect()
+}
+
+/// Pixels showing an object of `category`.
+pub fn goal_mask(scene: &SimScene, semantic: &[u32], category: &str) -> Vec<bool> {
+    semantic
+        .iter()
+        .map(|&id| {
+            id != 0
+                && scene
+                    .objects
+                    .get(&id)
+                    .is_some_and(|o| o.category == category)
+        })
+        .collect()
+}
+
+/// One time step's observations.
+#[derive(Clone, Debug, Default)]
+pub struct Observation {
+    pub depth: Option<Vec<f32>>,
+    pub rgb: Option<Vec<[u8; 3]>>,
+    pub semantic: Option<Vec<u32>>,
+    pub goal_mask: Option<Vec<bool>>,
+    /// Habitat's `gps` (forward, right of the start, metres).
+    pub gps: [f32; 2],
+    /// Habitat's `compass` (radians, positive after turning left).
+    pub compass: f32,
+    /// Habitat's `objectgoal`: the task category id.
+    pub objectgoal: u32,
+}
+
+/// Renders what `suite` asks for from one agent pose.
+pub fn observe(
+    scene: &SimScene,
+    suite: &SensorSuite,
+    position: [f64; 3],
+    yaw: f64,
+    pitch: f64,
+    category: &str,
+) -> Observation {
+    let mut obs = Observation::default();
+    let mut cache: Vec<(CameraSpec, Vec<Option<Hit>>)> = Vec::new();
+    let mut hits_for = |spec: &CameraSpec| -> usize {
+        if let Some(k) = cache.iter().position(|(s, _)| s == spec) {
+            return k;
+        }
+        let pose = camera_pose(spec, position, yaw, pitch);
+        cache.push((spec.clone(), render_hits(scene, spec, &pose)));
+        cache.len() - 1
+    };
+    let depth_k = suite.depth.as_ref().map(|d| hits_for(&d.camera));
+    let rgb_k = suite.rgb.as_ref().map(&mut hits_for);
+    let sem_k = suite.semantic.as_ref().map(&mut hits_for);
+    if let (Some(d), Some(k)) = (&suite.depth, depth_k) {
+        obs.depth = Some(depth_from(d, &cache[k].1));
+    }
+    if let Some(k) = rgb_k {
+        obs.rgb = Some(rgb_from(scene, &cache[k].1));
+    }
+    if let Some(k) = sem_k {
+        let sem = semantic_from(scene, &cache[k].1);
+        obs.goal_mask = Some(goal_mask(scene, &sem, category));
+        obs.semantic = Some(sem);
+    }
+    obs
+}
