@@ -27,6 +27,7 @@ use parry3d::math::{Isometry, Point, Vector};
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::TriMesh;
 use rayon::prelude::*;
+use scene::folder::SceneFolder;
 use scene::rng::SplitMix64;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -37,8 +38,8 @@ pub enum ExportError {
     Scene { path: PathBuf, message: String },
     #[error("{0}")]
     Params(String),
-    /// landmarks.json unreadable, or stages disagreeing on the robot body
-    /// (the message names the file, and both bodies).
+    /// Stages disagreeing on the robot body (the message names the file
+    /// and both bodies).
     #[error("{0}")]
     Body(String),
 }
@@ -461,12 +462,15 @@ pub fn read_scene(folder: &Path, given: Option<&Body>) -> Result<SceneInput, Exp
         path: path.to_owned(),
         message,
     };
-    let mesh_path =
-        landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.message()))?;
+    let opened = SceneFolder::open(folder).map_err(|e| err(&e.path, e.message))?;
+    let mesh_path = opened
+        .mesh_path()
+        .map_err(|e| err(&e.path, e.message))?
+        .to_owned();
     // The body first: a disagreement costs no mesh reading.
-    let lm = folder.join(landmarks::file::FILE_NAME);
+    let lm = opened.landmarks_path();
     let landmarks = if lm.exists() {
-        Some(Landmarks::read(&lm).map_err(|e| ExportError::Body(e.to_string()))?)
+        Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.message()))?)
     } else {
         None
     };
@@ -474,17 +478,15 @@ pub fn read_scene(folder: &Path, given: Option<&Body>) -> Result<SceneInput, Exp
         landmarks::auto::settled_body(landmarks.as_ref().map(|m| (m, lm.as_path())), given)
             .map_err(|e| ExportError::Body(e.to_string()))?;
     let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| err(&mesh_path, e.to_string()))?;
-    let obj_path = folder.join("objects.json");
-    if !obj_path.is_file() {
-        return Err(err(&obj_path, "no such file: episodes need objects".into()));
-    }
+    let Some(obj_path) = opened.objects_path() else {
+        return Err(err(
+            &folder.join(scene::folder::OBJECTS),
+            "no such file: episodes need objects".into(),
+        ));
+    };
     let all = scene::objects::read(&obj_path).map_err(|e| err(&e.path, e.message))?;
     let (objects, skipped) = goal_objects(&all);
-    let name = folder
-        .canonicalize()
-        .ok()
-        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
-        .unwrap_or_else(|| "scene".into());
+    let name = opened.name();
     Ok(SceneInput {
         name,
         glb_name: mesh_path

@@ -4,11 +4,11 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = serde_json::from_slice::<hlpo::rl::train::TrainConfig>(data);
-    let skill = hlpo::rl::presets::Skill::Explore;
-    let preset = hlpo::rl::presets::preset("cpu-small", skill).unwrap();
-    let config = hlpo::rl::train::TrainConfig {
-        task: hlpo::rl::tasks::TaskParams::for_skill(skill),
+    let _ = serde_json::from_slice::<hlpo_rl::train::TrainConfig>(data);
+    let skill = hlpo_rl::presets::Skill::Explore;
+    let preset = hlpo_rl::presets::preset("cpu-small", skill).unwrap();
+    let config = hlpo_rl::train::TrainConfig {
+        task: hlpo_rl::tasks::TaskParams::for_skill(skill),
         preset,
         workers: 1,
         seed: 0,
@@ -16,5 +16,5 @@ fuzz_target!(|data: &[u8]| {
         checkpoint_every: 1,
         window: 100,
     };
-    let _ = hlpo::rl::train::Checkpoint::parse(data, &config, 2, 3);
+    let _ = hlpo_rl::train::Checkpoint::parse(data, &config, 2, 3);
 });

@@ -7,6 +7,7 @@ use crate::nav::{self, NavGrid, NavParams};
 use crate::room_stats::RoomStats;
 use crate::rooms::{self, RoomParams};
 use crate::vocab;
+use scene::folder::{FolderError, SceneFolder};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -23,6 +24,15 @@ pub enum SceneError {
     Body(Box<crate::body::BodyMismatch>),
 }
 
+impl From<FolderError> for SceneError {
+    fn from(e: FolderError) -> SceneError {
+        SceneError::File {
+            path: e.path,
+            message: e.message,
+        }
+    }
+}
+
 impl SceneError {
     /// What is wrong, without the path (for callers that name it).
     pub fn message(&self) -> String {
@@ -36,51 +46,6 @@ impl SceneError {
 
 /// An object of `objects.json` (the schema is `scene::objects`'s).
 pub use scene::objects::SceneObject;
-
-/// The scene mesh file of a folder: scene.json's `glb`, else its one glb.
-pub fn scene_mesh_path(folder: &Path) -> Result<PathBuf, SceneError> {
-    let err = |path: &Path, message: String| SceneError::File {
-        path: path.to_owned(),
-        message,
-    };
-    if !folder.is_dir() {
-        return Err(err(folder, "not a scene folder (no such directory)".into()));
-    }
-    let manifest = folder.join("scene.json");
-    if manifest.exists() {
-        let text =
-            std::fs::read(&manifest).map_err(|e| err(&manifest, format!("cannot read: {e}")))?;
-        let v: serde_json::Value =
-            serde_json::from_slice(&text).map_err(|e| err(&manifest, format!("not JSON: {e}")))?;
-        let glb = v["glb"]
-            .as_str()
-            .ok_or_else(|| err(&manifest, "no `glb` entry naming the scene mesh".into()))?;
-        if glb.contains('/') || glb.contains('\\') {
-            return Err(err(
-                &manifest,
-                format!("`glb` must name a file in the folder, got `{glb}`"),
-            ));
-        }
-        return Ok(folder.join(glb));
-    }
-    let mut glbs: Vec<PathBuf> = std::fs::read_dir(folder)
-        .map_err(|e| err(folder, format!("cannot list: {e}")))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            let n = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            n.ends_with(".glb") && !n.ends_with(".semantic.glb")
-        })
-        .collect();
-    glbs.sort();
-    match glbs.len() {
-        1 => Ok(glbs.remove(0)),
-        0 => Err(err(folder, "no scene.json and no .glb scene mesh".into())),
-        _ => Err(err(
-            folder,
-            "no scene.json and several .glb files; which is the scene?".into(),
-        )),
-    }
-}
 
 /// `objects.json` through `scene::objects`, its error as ours.
 pub fn read_objects(path: &Path) -> Result<Vec<SceneObject>, SceneError> {
@@ -101,15 +66,15 @@ pub struct SceneInputs {
 }
 
 pub fn read_inputs(scene: &Path, objects: Option<&Path>) -> Result<SceneInputs, SceneError> {
-    let mesh_path = scene_mesh_path(scene)?;
+    let folder = SceneFolder::open(scene)?;
+    let mesh_path = folder.mesh_path()?.to_owned();
     let (mesh, _) = ingest::read_mesh(&mesh_path).map_err(|e| SceneError::File {
         path: mesh_path.clone(),
         message: e.to_string(),
     })?;
-    let objects_path = objects.map(Path::to_path_buf).or_else(|| {
-        let p = scene.join("objects.json");
-        p.exists().then_some(p)
-    });
+    let objects_path = objects
+        .map(Path::to_path_buf)
+        .or_else(|| folder.objects_path());
     let objects = match &objects_path {
         Some(p) => read_objects(p)?,
         None => Vec::new(),

@@ -16,7 +16,7 @@ use crate::vocab;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-pub const FILE_NAME: &str = "landmarks.json";
+pub const FILE_NAME: &str = scene::folder::LANDMARKS;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

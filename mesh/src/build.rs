@@ -11,6 +11,7 @@ use crate::carve::{carve, CarveParams, SetupCloud};
 use crate::tsdf::{Tsdf, TsdfParams};
 use crate::voxel::VoxelGrid;
 use ingest::{all_setups, for_each_setup_parallel, ReadOptions, ScanSet};
+use scene::folder::{SceneManifest, SemanticFiles, MANIFEST};
 use scene::hash::Fnv1a64;
 use scene::{scan_to_scene, Material, Mesh, PointChunk, UpAxis};
 use serde_json::json;
@@ -181,17 +182,16 @@ fn build_key(inputs: &[PathBuf], p: &BuildParams) -> Result<BuildKey, BuildError
 /// the same build key, and every output it lists with the hash it lists.
 /// Then its recorded counts are the report.
 fn up_to_date(out: &Path, key: &str) -> Option<BuildReport> {
-    let text = std::fs::read(out.join("scene.json")).ok()?;
-    let sj: serde_json::Value = serde_json::from_slice(&text).ok()?;
-    if sj["build_key"].as_str()? != key {
+    let sj = SceneManifest::read(&out.join(MANIFEST)).ok()?;
+    if sj.build_key != key {
         return None;
     }
-    for (name, hash) in sj["outputs"].as_object()? {
-        if file_hash(&out.join(name)).ok()?.as_str() != hash.as_str()? {
+    for (name, hash) in &sj.outputs {
+        if &file_hash(&out.join(name)).ok()? != hash {
             return None;
         }
     }
-    let mut counts = sj["stages"].clone();
+    let mut counts = sj.stages;
     counts["timings"] = json!([]);
     serde_json::from_value(counts).ok()
 }
@@ -534,7 +534,7 @@ pub fn build_with_progress(
     report.labelled_triangles = write_scene_folder(
         out,
         p,
-        &SceneFolder {
+        &FolderContents {
             mesh: &mesh,
             preview: &coloured,
             objects: objects.as_deref(),
@@ -548,7 +548,7 @@ pub fn build_with_progress(
 }
 
 /// What goes into a scene folder besides the parameters.
-struct SceneFolder<'a> {
+struct FolderContents<'a> {
     mesh: &'a Mesh,
     /// A vertex-coloured version of `mesh` for preview.png.
     preview: &'a Mesh,
@@ -564,9 +564,9 @@ struct SceneFolder<'a> {
 fn write_scene_folder(
     out: &Path,
     p: &BuildParams,
-    folder: &SceneFolder,
+    folder: &FolderContents,
 ) -> Result<Option<usize>, BuildError> {
-    let SceneFolder {
+    let FolderContents {
         mesh,
         preview,
         objects,
@@ -602,7 +602,7 @@ fn write_scene_folder(
         scene::output::write_atomic(&pv, png.get_ref()).map_err(|e| werr(&pv, e.to_string()))?;
     }
     let mut labelled_triangles = None;
-    let mut semantic_json = serde_json::Value::Null;
+    let mut semantic = None;
     if let (Some(objs), Some(path)) = (objects, &p.objects) {
         let labels = scene::objects::label_triangles(mesh, objs, 0.03);
         let (sem, txt) = crate::semantics::semantic(mesh, objs, &labels);
@@ -614,55 +614,59 @@ fn write_scene_folder(
         scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
         let o = tmp.path().join("objects.json");
         std::fs::copy(path, &o).map_err(|e| werr(&o, e.to_string()))?;
-        semantic_json = json!({
-            "glb": format!("{}.semantic.glb", p.name),
-            "txt": format!("{}.semantic.txt", p.name),
-            "objects": objs.len(),
-            "labelled_triangles": n,
+        semantic = Some(SemanticFiles {
+            glb: format!("{}.semantic.glb", p.name),
+            txt: format!("{}.semantic.txt", p.name),
+            objects: objs.len(),
+            labelled_triangles: n,
         });
     }
     // Hashes of what was written, so a rerun can tell the folder is intact.
-    let mut outputs = serde_json::Map::new();
+    let mut outputs = std::collections::BTreeMap::new();
     let mut names: Vec<String> = std::fs::read_dir(tmp.path())
         .map_err(|e| werr(tmp.path(), e.to_string()))?
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
         .collect();
     names.sort();
     for n in names {
-        outputs.insert(n.clone(), file_hash(&tmp.path().join(&n))?.into());
+        outputs.insert(n.clone(), file_hash(&tmp.path().join(&n))?);
     }
     let mut counts = serde_json::to_value(report).expect("plain data");
     counts.as_object_mut().expect("an object").remove("timings");
     counts["labelled_triangles"] = json!(labelled_triangles);
     let levelling = report.levelling.filter(|_| report.levelled);
-    let scene_json = json!({
-        "tool": format!("scan2scene {}", env!("CARGO_PKG_VERSION")),
-        "name": p.name,
-        "build_key": folder.key.key,
-        "inputs": folder.key.inputs,
-        "parameters": p,
-        "glb": format!("{}.glb", p.name),
-        "frame": {"up": [0, 1, 0], "front": [0, 0, -1], "units": "metres"},
-        "habitat_stage": {"up": [0, 1, 0], "front": [0, 0, -1]},
-        "offset_scene": scan_to_scene(offset),
-        "offset_file": offset,
+    let manifest = SceneManifest {
+        tool: format!("scan2scene {}", env!("CARGO_PKG_VERSION")),
+        name: p.name.clone(),
+        build_key: folder.key.key.clone(),
+        inputs: serde_json::to_value(&folder.key.inputs).expect("plain data"),
+        parameters: serde_json::to_value(p).expect("plain data"),
+        glb: Some(format!("{}.glb", p.name)),
+        frame: json!({"up": [0, 1, 0], "front": [0, 0, -1], "units": "metres"}),
+        habitat_stage: json!({"up": [0, 1, 0], "front": [0, 0, -1]}),
+        offset_scene: scan_to_scene(offset),
+        offset_file: offset,
         // scene = transform_file_to_scene · levelling_rotation · (file − offset_file)
-        "levelling_rotation": levelling.map(|l| l.rotation).unwrap_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
-        "transform_file_to_scene": scene::SCAN_TO_SCENE,
-        "setups": report.setups,
-        "vertices": mesh.positions.len(),
-        "triangles": mesh.triangles.len(),
-        "semantic": semantic_json,
-        "stages": counts,
-        "outputs": outputs,
-    });
+        levelling_rotation: levelling.map(|l| l.rotation).unwrap_or([
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ]),
+        transform_file_to_scene: scene::SCAN_TO_SCENE,
+        setups: report.setups,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        semantic,
+        stages: counts,
+        outputs,
+    };
     // Timings change from run to run: their own file, outside the
     // byte-identical set (and outside `outputs`).
     let tj = tmp.path().join("timings.json");
     scene::output::write_json(&tj, &json!({"seconds": report.timings}))
         .map_err(|e| werr(&tj, e.to_string()))?;
-    let sj = tmp.path().join("scene.json");
-    scene::output::write_json(&sj, &scene_json).map_err(|e| werr(&sj, e.to_string()))?;
+    let sj = tmp.path().join(MANIFEST);
+    scene::output::write_json(&sj, &manifest.to_value()).map_err(|e| werr(&sj, e.to_string()))?;
     if out.exists() {
         std::fs::remove_dir_all(out).map_err(|e| werr(out, e.to_string()))?;
     }
@@ -773,7 +777,7 @@ fn build_from_mesh(
     report.labelled_triangles = write_scene_folder(
         out,
         p,
-        &SceneFolder {
+        &FolderContents {
             mesh: &mesh,
             preview: &mesh,
             objects,

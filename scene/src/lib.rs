@@ -4,6 +4,7 @@
 
 pub mod bad_inputs;
 pub mod draw;
+pub mod folder;
 pub mod font;
 pub mod frame;
 pub mod glb;

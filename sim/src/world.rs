@@ -91,19 +91,24 @@ impl SimScene {
     /// with the recorded settings. Without `objects.json` the scene renders
     /// but has no instances (no goals can be seen).
     pub fn load(folder: &Path, agent: &Body) -> Result<SimScene, SceneError> {
-        let mesh_path =
-            landmarks::auto::scene_mesh_path(folder).map_err(|e| err(folder, e.to_string()))?;
+        let opened =
+            scene::folder::SceneFolder::open(folder).map_err(|e| err(&e.path, e.message))?;
+        let mesh_path = opened
+            .mesh_path()
+            .map_err(|e| err(&e.path, e.message))?
+            .to_owned();
         let (mesh, _) =
             ingest::read_mesh(&mesh_path).map_err(|e| err(&mesh_path, e.to_string()))?;
         if mesh.triangles.is_empty() {
             return Err(err(&mesh_path, "the scene has no triangles"));
         }
-        let obj_path = folder.join("objects.json");
-        let boxes = if obj_path.exists() {
-            let objects = scene::objects::read(&obj_path).map_err(|e| err(&obj_path, e.message))?;
-            scene::objects::boxes(&objects).map_err(|m| err(&obj_path, m))?
-        } else {
-            Vec::new()
+        let boxes = match opened.objects_path() {
+            Some(obj_path) => {
+                let objects =
+                    scene::objects::read(&obj_path).map_err(|e| err(&obj_path, e.message))?;
+                scene::objects::boxes(&objects).map_err(|m| err(&obj_path, m))?
+            }
+            None => Vec::new(),
         };
         let labels = scene::objects::label_triangles(&mesh, &boxes, LABEL_MARGIN);
         let instance = labels
@@ -126,7 +131,7 @@ impl SimScene {
                 )
             })
             .collect();
-        let lm = folder.join(landmarks::file::FILE_NAME);
+        let lm = opened.landmarks_path();
         let landmarks = if lm.exists() {
             Some(Landmarks::read(&lm).map_err(|e| err(&lm, e.message()))?)
         } else {

@@ -12,9 +12,10 @@
 //! (all of them, so files from different scene sets line up). Rooms typed
 //! `unknown` and objects outside the 21 categories are counted apart.
 
-use landmarks::file::{Landmarks, FILE_NAME};
+use landmarks::file::Landmarks;
 use landmarks::room_stats::RoomStats;
 use landmarks::vocab;
+use scene::folder::SceneFolder;
 use scene::objects::SceneObject;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -76,7 +77,8 @@ fn scene_rooms(
     other: &mut BTreeMap<String, usize>,
 ) -> Result<Vec<(String, Vec<String>)>, StatsError> {
     let err = |path: PathBuf, message: String| StatsError::Scene { path, message };
-    let lm_path = folder.join(FILE_NAME);
+    let opened = SceneFolder::open(folder).map_err(|e| err(e.path, e.message))?;
+    let lm_path = opened.landmarks_path();
     if !lm_path.exists() {
         return Err(err(
             lm_path,
@@ -84,13 +86,12 @@ fn scene_rooms(
         ));
     }
     let marks = Landmarks::read(&lm_path).map_err(|e| err(lm_path.clone(), e.to_string()))?;
-    let obj_path = folder.join("objects.json");
-    if !obj_path.exists() {
+    let Some(obj_path) = opened.objects_path() else {
         return Err(err(
-            obj_path,
+            folder.join(scene::folder::OBJECTS),
             "no objects: the statistic counts objects per room".into(),
         ));
-    }
+    };
     let objects: Vec<SceneObject> =
         scene::objects::read(&obj_path).map_err(|e| err(obj_path.clone(), e.message))?;
     let by_id: BTreeMap<u32, &SceneObject> = objects.iter().map(|o| (o.id, o)).collect();
