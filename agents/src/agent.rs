@@ -27,8 +27,6 @@ pub trait Agent: Send {
 /// A trained network (`hlpo-rl` loads them from `hlpo train`'s run
 /// folders), as the controller's skill or as a whole agent.
 pub trait TrainedPolicy: Send + Sync {
-    /// The skill it was trained for: pointnav, explore, reacher or e2e.
-    fn skill_name(&self) -> &'static str;
     /// It as one of HLPO's skills for one call (PointNav gets its room).
     fn into_skill(
         self: Arc<Self>,
@@ -57,7 +55,7 @@ pub type Policies = BTreeMap<String, Arc<dyn TrainedPolicy>>;
 pub struct AgentContext {
     /// The object-to-room statistic (`room_stats.json`) for the global
     /// policy.
-    pub room_stats: Option<Arc<landmarks::room_stats::RoomStats>>,
+    pub room_stats: Option<Arc<scene::room_stats::RoomStats>>,
     /// Trained policies by skill name (pointnav, explore, reacher, e2e)
     /// for the RL agents.
     pub policies: Policies,

@@ -25,7 +25,7 @@ pub use crate::skills::HlpoParams;
 use crate::skills::{
     Explore, GoalReacher, Outcome, PointNav, Shared, Skill, SkillInput, SkillStep,
 };
-use landmarks::room_stats::RoomStats;
+use scene::room_stats::RoomStats;
 use sim::env::{Action, Env, StartFrameRoom};
 use sim::sensors::{Observation, SensorSuite};
 use std::sync::Arc;

@@ -51,9 +51,6 @@ impl LoadedPolicy {
 }
 
 impl TrainedPolicy for LoadedPolicy {
-    fn skill_name(&self) -> &'static str {
-        self.preset.skill.name()
-    }
     fn into_skill(
         self: Arc<Self>,
         room: Option<StartFrameRoom>,

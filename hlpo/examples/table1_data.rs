@@ -7,7 +7,7 @@
 //!
 //! `cargo run --release -p hlpo --example table1_data -- OUT [SCENES] [EPISODES_PER_SCENE]`
 
-use landmarks::room_stats::RoomStats;
+use scene::room_stats::RoomStats;
 use std::path::Path;
 
 fn main() -> anyhow::Result<()> {
@@ -21,7 +21,7 @@ fn main() -> anyhow::Result<()> {
     let per_scene: usize = a.get(3).map_or(Ok(24), |s| s.parse())?;
     std::fs::create_dir_all(out)?;
     // Training: the truth of 60 other buildings (seeds 1000…1059).
-    let types: Vec<String> = landmarks::vocab::room_types().map(String::from).collect();
+    let types: Vec<String> = scene::vocab::room_types().map(String::from).collect();
     let cats: Vec<String> = scene::vocab::OBJECTNAV_CATEGORIES
         .iter()
         .map(|(c, _)| c.to_string())

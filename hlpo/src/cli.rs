@@ -434,7 +434,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             Some(p) => {
                 let bytes =
                     std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
-                let s = landmarks::room_stats::RoomStats::parse(&bytes)
+                let s = scene::room_stats::RoomStats::parse(&bytes)
                     .with_context(|| format!("{}: not a room statistic", p.display()))?;
                 Some(std::sync::Arc::new(s))
             }

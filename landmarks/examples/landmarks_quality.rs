@@ -8,7 +8,7 @@
 use landmarks::auto::{self, AutoParams};
 use landmarks::body::Body;
 use landmarks::quality::{evaluate, truth_rooms, Quality};
-use landmarks::room_stats::RoomStats;
+use scene::room_stats::RoomStats;
 use std::path::Path;
 
 #[path = "../tests/common/mod.rs"]

@@ -4,10 +4,10 @@
 use crate::body::Body;
 use crate::file::{Landmarks, LevelInfo, Room, Source};
 use crate::nav::{self, NavGrid, NavParams};
-use crate::room_stats::RoomStats;
 use crate::rooms::{self, RoomParams};
-use crate::vocab;
 use scene::folder::{FolderError, SceneFolder};
+use scene::room_stats::RoomStats;
+use scene::vocab;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]

@@ -1,4 +1,4 @@
-//! The agent model: a cylinder (radius, height) with a camera, either
+//! The robot body (`Body`): a cylinder (radius, height) with a camera, either
 //! Habitat's ObjectNav agent or measured from a robot's URDF.
 //!
 //! From a URDF: every link's collision geometry is placed by the chain of

@@ -12,7 +12,7 @@
 use crate::body::Body;
 use crate::nav::NavParams;
 use crate::rooms::RoomParams;
-use crate::vocab;
+use scene::vocab;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -1,4 +1,4 @@
-//! Landmarks: the agent model, navigability, geodesics and rooms of a scene
+//! Landmarks: the robot body, navigability, geodesics and rooms of a scene
 //! folder (bin `mklandmarks`, issue 5).
 
 pub mod auto;
@@ -9,7 +9,5 @@ pub mod import;
 pub mod nav;
 pub mod quality;
 pub mod render;
-pub mod room_stats;
 pub mod rooms;
 pub mod serve;
-pub mod vocab;

@@ -16,6 +16,7 @@ pub mod ply;
 pub mod points;
 pub mod pose;
 pub mod rng;
+pub mod room_stats;
 pub mod vec3;
 pub mod vocab;
 

@@ -1,5 +1,7 @@
 //! Shared vocabulary: Habitat's 21 ObjectNav goal categories (HM3D/MP3D
-//! ObjectNav-v1) with their mpcat40 indices.
+//! ObjectNav-v1) with their mpcat40 indices, and the room types:
+//! Matterport3D's region labels (the `.house` files' one-letter codes),
+//! spelled as words.
 
 pub const OBJECTNAV_CATEGORIES: [(&str, u32); 21] = [
     ("chair", 3),
@@ -24,3 +26,96 @@ pub const OBJECTNAV_CATEGORIES: [(&str, u32); 21] = [
     ("seating", 34),
     ("clothes", 38),
 ];
+
+/// Matterport3D region codes (ASCII `.house` 1.1, `R` lines) and names.
+pub const HOUSE_CODES: &[(char, &str)] = &[
+    ('a', "bathroom"),
+    ('b', "bedroom"),
+    ('c', "closet"),
+    ('d', "dining room"),
+    ('e', "entryway"),
+    ('f', "family room"),
+    ('g', "garage"),
+    ('h', "hallway"),
+    ('i', "library"),
+    ('j', "laundry room"),
+    ('k', "kitchen"),
+    ('l', "living room"),
+    ('m', "meeting room"),
+    ('n', "lounge"),
+    ('o', "office"),
+    ('p', "porch"),
+    ('r', "rec room"),
+    ('s', "stairs"),
+    ('t', "toilet"),
+    ('u', "utility room"),
+    ('v', "tv room"),
+    ('w', "workout room"),
+    ('x', "outdoor"),
+    ('y', "balcony"),
+    ('z', "other room"),
+    ('B', "bar"),
+    ('C', "classroom"),
+    ('D', "dining booth"),
+    ('S', "spa"),
+    ('Z', "junk"),
+];
+
+/// What a room is called before anyone or anything typed it.
+pub const UNKNOWN: &str = "unknown";
+
+/// The region name of a `.house` code (`-`: unlabeled → `unknown`).
+pub fn house_code(c: char) -> Option<&'static str> {
+    if c == '-' {
+        return Some(UNKNOWN);
+    }
+    HOUSE_CODES.iter().find(|(k, _)| *k == c).map(|(_, n)| *n)
+}
+
+/// All room types a landmark may carry.
+pub fn room_types() -> impl Iterator<Item = &'static str> {
+    HOUSE_CODES.iter().map(|(_, n)| *n).chain([UNKNOWN])
+}
+
+/// The vocabulary's spelling of `name` (case, `_`/`-` for spaces, and the
+/// long Matterport3D names such as "laundryroom/mudroom" accepted).
+pub fn normalise(name: &str) -> Option<&'static str> {
+    let n = name.trim().to_lowercase().replace(['_', '-'], " ");
+    let first = n.split('/').next().unwrap_or("").trim().to_string();
+    let squash = |s: &str| s.replace(' ', "");
+    room_types()
+        .find(|t| *t == n || *t == first || squash(t) == squash(&first))
+        .or(match squash(&first).as_str() {
+            "tv" => Some("tv room"),
+            "foyer" | "lobby" => Some("entryway"),
+            "bath" => Some("bathroom"),
+            "hall" | "corridor" => Some("hallway"),
+            "mudroom" => Some("laundry room"),
+            "gym" | "exercise" => Some("workout room"),
+            "game" | "rec" => Some("rec room"),
+            "conferenceroom" => Some("meeting room"),
+            "toolroom" => Some("utility room"),
+            "terrace" | "deck" | "driveway" => Some("porch"),
+            "sauna" => Some("spa"),
+            "unlabeled" | "none" | "" => Some(UNKNOWN),
+            _ => None,
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_codes() {
+        assert_eq!(house_code('j'), Some("laundry room"));
+        assert_eq!(house_code('S'), Some("spa"));
+        assert_eq!(house_code('-'), Some(UNKNOWN));
+        assert_eq!(house_code('q'), None);
+        assert_eq!(normalise("LivingRoom"), Some("living room"));
+        assert_eq!(normalise("laundryroom/mudroom"), Some("laundry room"));
+        assert_eq!(normalise("dining_room"), Some("dining room"));
+        assert_eq!(normalise("Bathroom"), Some("bathroom"));
+        assert_eq!(normalise("spaceship"), None);
+    }
+}

@@ -13,10 +13,10 @@
 //! `unknown` and objects outside the 21 categories are counted apart.
 
 use landmarks::file::Landmarks;
-use landmarks::room_stats::RoomStats;
-use landmarks::vocab;
 use scene::folder::SceneFolder;
 use scene::objects::SceneObject;
+use scene::room_stats::{RoomStats, RoomStatsFile};
+use scene::vocab;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -177,19 +177,17 @@ pub fn collect(scenes: &[PathBuf], alpha: f64) -> Result<Collected, StatsError> 
 
 /// room_stats.json: the statistic, plus what was kept apart.
 pub fn to_json(c: &Collected) -> serde_json::Value {
-    let mut v = serde_json::to_value(&c.stats).expect("plain data");
     let round = |x: f64| (x * 1e6).round() / 1e6;
-    for key in ["p_category_given_room", "p_room_given_category"] {
-        if let Some(rows) = v[key].as_array_mut() {
-            for row in rows {
-                for x in row.as_array_mut().into_iter().flatten() {
-                    *x = serde_json::json!(round(x.as_f64().unwrap_or(0.0)));
-                }
-            }
-        }
-    }
+    let round_all = |m: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        m.iter()
+            .map(|row| row.iter().map(|&x| round(x)).collect())
+            .collect()
+    };
+    let mut stats = c.stats.clone();
+    stats.p_category_given_room = round_all(&stats.p_category_given_room);
+    stats.p_room_given_category = round_all(&stats.p_room_given_category);
     // The presence variant as shares: rooms of a type holding the category.
-    let share: Vec<Vec<f64>> = c
+    let presence_share: Vec<Vec<f64>> = c
         .stats
         .presence
         .iter()
@@ -200,15 +198,18 @@ pub fn to_json(c: &Collected) -> serde_json::Value {
                 .collect()
         })
         .collect();
-    v["presence_share"] = serde_json::json!(share);
-    v["mpcat40"] = serde_json::json!(scene::vocab::OBJECTNAV_CATEGORIES
-        .iter()
-        .map(|(_, m)| m)
-        .collect::<Vec<_>>());
-    v["unknown_rooms"] = serde_json::json!(c.unknown_rooms);
-    v["unknown_counts"] = serde_json::json!(c.unknown_counts);
-    v["other_categories"] = serde_json::json!(c.other_categories);
-    v
+    let file = RoomStatsFile {
+        stats,
+        presence_share,
+        mpcat40: scene::vocab::OBJECTNAV_CATEGORIES
+            .iter()
+            .map(|(_, m)| *m)
+            .collect(),
+        unknown_rooms: c.unknown_rooms,
+        unknown_counts: c.unknown_counts.clone(),
+        other_categories: c.other_categories.clone(),
+    };
+    serde_json::to_value(&file).expect("plain data")
 }
 
 /// One line per (room type, category) for spreadsheets.

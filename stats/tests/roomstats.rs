@@ -180,7 +180,7 @@ fn cli_writes_json_png_csv_and_rejects_bad_input() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let back = landmarks::room_stats::RoomStats::parse(&std::fs::read(&out).unwrap()).unwrap();
+    let back = scene::room_stats::RoomStats::parse(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(back.scenes, 2);
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(v["mpcat40"][0], 3);

@@ -7,7 +7,7 @@ use landmarks::auto::{self, BodyChoice};
 use landmarks::body::{Body, BodyArgs};
 use landmarks::file::{Landmarks, FILE_NAME};
 use landmarks::import;
-use landmarks::room_stats::RoomStats;
+use scene::room_stats::RoomStats;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -9,7 +9,7 @@
 use super::{ccw_from_above, inside_centre, read_text, ImportError, Imported};
 use crate::auto::round_mm;
 use crate::file::{LevelInfo, Room, Source};
-use crate::vocab;
+use scene::vocab;
 use serde_json::{json, Value};
 use std::path::Path;
 

@@ -15,7 +15,7 @@
 use super::{ccw_from_above, inside_centre, quaternion, read_text, ImportError, Imported};
 use crate::auto::round_mm;
 use crate::file::{LevelInfo, Room, Source};
-use crate::vocab;
+use scene::vocab;
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -20,7 +20,7 @@ use crate::auto::{self, AutoParams, SceneObject};
 use crate::body::Body;
 use crate::file::{self, EditError, Landmarks};
 use crate::nav::NavGrid;
-use crate::vocab;
+use scene::vocab;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::HashMap;

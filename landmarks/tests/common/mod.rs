@@ -5,8 +5,8 @@
 use landmarks::auto::{self, AutoParams, AutoResult};
 use landmarks::body::Body;
 use landmarks::quality::{evaluate, truth_rooms, Quality};
-use landmarks::room_stats::RoomStats;
-use landmarks::vocab;
+use scene::room_stats::RoomStats;
+use scene::vocab;
 
 /// P(category | room type) etc. from the truth of the buildings `seeds`
 /// (what `roomstats` over those scenes would give).

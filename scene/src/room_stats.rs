@@ -33,6 +33,25 @@ fn default_alpha() -> f64 {
     1.0
 }
 
+/// `room_stats.json` as `roomstats` writes it: the statistic (what
+/// readers parse, [`RoomStats::parse`]; other keys are ignored there) and
+/// what was kept apart. Written through a JSON value, so keys are sorted.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RoomStatsFile {
+    /// Probabilities rounded to 6 decimals.
+    #[serde(flatten)]
+    pub stats: RoomStats,
+    /// Rooms of [type] holding [category], as shares of the type's rooms.
+    pub presence_share: Vec<Vec<f64>>,
+    /// The categories' mpcat40 indices.
+    pub mpcat40: Vec<u32>,
+    /// Rooms typed `unknown`, and their instances per category.
+    pub unknown_rooms: usize,
+    pub unknown_counts: Vec<f64>,
+    /// Instances of categories outside the statistic's, by name.
+    pub other_categories: std::collections::BTreeMap<String, usize>,
+}
+
 #[derive(Debug, thiserror::Error)]
 #[error("room statistic: {0}")]
 pub struct StatsError(pub String);
