@@ -21,9 +21,8 @@
 
 use crate::agent::{trained_sensors, Agent, Policies};
 use crate::mapping::MapPose;
-pub use crate::skills::HlpoParams;
 use crate::skills::{
-    Explore, GoalReacher, Outcome, PointNav, Shared, Skill, SkillInput, SkillStep,
+    Explore, GoalReacher, HlpoParams, Outcome, PointNav, Shared, Skill, SkillInput, SkillStep,
 };
 use scene::room_stats::RoomStats;
 use sim::env::{Action, Env, StartFrameRoom};

@@ -2,7 +2,8 @@
 
 use crate::agent::{Agent, AgentContext};
 use crate::classical::{Oracle, Random};
-use crate::controller::{Hlpo, HlpoParams, Variant};
+use crate::controller::{Hlpo, Variant};
+use crate::skills::HlpoParams;
 
 /// One agent `hlpo eval --agent` knows: the one table every list of agents
 /// (the CLI's check and help, the pipeline's runs, in this order) is read

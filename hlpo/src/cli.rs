@@ -514,16 +514,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         ..Default::default()
     };
     let ds = sim::dataset::Dataset::read(&a.dataset, &a.split)?;
-    let scenes_dir = match &a.scenes {
-        Some(d) => d.clone(),
-        None => a
-            .dataset
-            .canonicalize()
-            .with_context(|| format!("{}: cannot open", a.dataset.display()))?
-            .parent()
-            .map(|p| p.to_owned())
-            .unwrap_or_else(|| PathBuf::from(".")),
-    };
+    let scenes_dir = scenes_dir_for(&a.dataset, &a.scenes)?;
     let prepared = sim::prepare::prepare(&ds, &scenes_dir, &agent_model, a.episodes)?;
     let mut summaries = Vec::new();
     for mode in &modes {
