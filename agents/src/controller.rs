@@ -299,6 +299,12 @@ impl Agent for Hlpo {
         }
         let mut s = SensorSuite::objectnav(128, 96, 0.88);
         s.rgb = None;
+        // The map reads every `stride`-th depth and goal-mask pixel: only
+        // those are rendered.
+        let stride = self.shared.params.map.stride.max(1);
+        for cam in s.cameras_mut() {
+            cam.stride = stride;
+        }
         s
     }
 

@@ -49,19 +49,13 @@ pub fn run(
     // Cameras sit at the agent model's camera height (a URDF's, or 0.88).
     if let Some(t) = tasks.first() {
         let h = t.scene.agent.camera_height;
-        let s = &mut config.sensors;
-        for cam in [
-            s.depth.as_mut().map(|d| &mut d.camera),
-            s.rgb.as_mut(),
-            s.semantic.as_mut(),
-        ]
-        .into_iter()
-        .flatten()
-        {
+        for cam in config.sensors.cameras_mut() {
             cam.position[1] = h;
         }
     }
     let mut recorded = config.clone();
+    // Recordings show whole frames.
+    recorded.sensors = recorded.sensors.every_pixel();
     if recorded.sensors == SensorSuite::default() {
         // Recordings show what a camera would see even for blind agents.
         recorded.sensors = SensorSuite::objectnav(

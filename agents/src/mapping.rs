@@ -5,7 +5,7 @@
 //! seen (semantic mask projected with depth), frontiers, fast-marching
 //! plans on the map, and the step towards a plan's look-ahead point.
 
-use landmarks::fmm::{self, Grid, Order};
+use landmarks::fmm::{self, Field, Grid, Order};
 use sim::env::{wrap, Action};
 use sim::sensors::{DepthSpec, Observation};
 
@@ -37,6 +37,24 @@ impl MapPose {
     }
     pub fn at(&self) -> [f64; 2] {
         [self.a, self.b]
+    }
+}
+
+/// Whether `p` and `q` are less than `r` apart: exactly
+/// `hypot(dx, dy) < r`, with the square root and libm's call only for
+/// pairs within 1e-12 of the boundary (the frontier filter asks this of
+/// every frontier cell and every place the agent has stood).
+#[inline]
+pub fn closer_than(p: [f64; 2], q: [f64; 2], r: f64) -> bool {
+    let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+    let s = dx * dx + dy * dy;
+    let r2 = r * r;
+    if s < r2 * (1.0 - 1e-12) {
+        true
+    } else if s > r2 * (1.0 + 1e-12) {
+        false
+    } else {
+        dx.hypot(dy) < r
     }
 }
 
@@ -112,7 +130,9 @@ pub struct Plan {
 pub struct PlanField {
     pub origin: [f64; 2],
     pub grid: Grid,
-    pub dist: Vec<f64>,
+    /// Marched as far as the plan's reads need (the path, the follower's
+    /// look-ahead): values are `fmm::distance_from_points`' exactly.
+    dist: std::sync::Mutex<fmm::LazyDistance>,
     pub passable: Vec<bool>,
 }
 
@@ -127,7 +147,8 @@ impl PlanField {
     /// 3 × 3 cells around it + the straight line to that cell's centre.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         let q = self.local(p);
-        sim::env::best_nearby(self.grid, &self.dist, q, |c| {
+        let mut dist = self.dist.lock().expect("a plan's field is never poisoned");
+        sim::env::best_nearby_in(self.grid, &mut *dist, q, |c| {
             let m = self.grid.centre(c);
             (m[0] - q[0]).hypot(m[1] - q[1])
         })
@@ -163,8 +184,10 @@ impl AgentMap {
 
     pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
         let h = self.params.half_extent;
-        let x = ((p[0] + h) / self.params.cell).floor();
-        let y = ((p[1] + h) / self.params.cell).floor();
+        // For v ≥ 0, `v as usize` is ⌊v⌋ (and v < 0 or NaN is off the
+        // map): no call to libm's floor, this is the map's hottest line.
+        let x = (p[0] + h) / self.params.cell;
+        let y = (p[1] + h) / self.params.cell;
         (x >= 0.0 && y >= 0.0 && (x as usize) < self.size && (y as usize) < self.size)
             .then(|| y as usize * self.size + x as usize)
     }
@@ -194,20 +217,86 @@ impl AgentMap {
     }
 
     fn free_ray(&mut self, from: [f64; 2], to: [f64; 2]) {
+        // The batches below are written for the compiler to vectorise;
+        // wider vectors where the CPU has them, chosen at run time (no
+        // FMA: every path computes the same bits).
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.free_ray_avx2(from, to) };
+        }
+        self.free_ray_batched(from, to)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn free_ray_avx2(&mut self, from: [f64; 2], to: [f64; 2]) {
+        self.free_ray_batched(from, to)
+    }
+
+    /// Frees the cells of samples 0.7 cells apart from `from` towards
+    /// `to`, stopping at a known obstacle.
+    #[inline(always)]
+    fn free_ray_batched(&mut self, from: [f64; 2], to: [f64; 2]) {
+        const BATCH: usize = 8;
         let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
         let n = (d / (self.params.cell * 0.7)).ceil() as usize;
-        for k in 0..n {
-            let s = k as f64 / n.max(1) as f64;
-            let p = [
-                from[0] + s * (to[0] - from[0]),
-                from[1] + s * (to[1] - from[1]),
-            ];
-            if let Some(i) = self.cell_of(p) {
-                if self.state[i] == OBSTACLE {
-                    return;
+        let mut last = usize::MAX;
+        let (inv_n, inv_cell) = (1.0 / n.max(1) as f64, 1.0 / self.params.cell);
+        let h = self.params.half_extent;
+        let (size, edge) = (self.size as u32, self.size as f64 - 1e-6);
+        let mut k0 = 0;
+        while k0 < n {
+            // A batch of samples' cells by multiplying with reciprocals,
+            // trusted where the sample lies more than 1e-6 of a cell inside
+            // one (the divisions they stand for differ by under 1e-11 of a
+            // cell on a 64 m map); the others (u32::MAX) by the divisions
+            // themselves: the same cells as `cell_of` of the same points,
+            // at a third of the divisions.
+            let mut cells = [u32::MAX; BATCH];
+            for (q, slot) in cells.iter_mut().enumerate() {
+                let s = (k0 + q) as f64 * inv_n;
+                let vx = (from[0] + s * (to[0] - from[0]) + h) * inv_cell;
+                let vy = (from[1] + s * (to[1] - from[1]) + h) * inv_cell;
+                let (ix, iy) = (vx as i32, vy as i32);
+                let (fx, fy) = (vx - ix as f64, vy - iy as f64);
+                let certain = (vx > 1e-6)
+                    & (vx < edge)
+                    & (vy > 1e-6)
+                    & (vy < edge)
+                    & (fx > 1e-6)
+                    & (fx < 1.0 - 1e-6)
+                    & (fy > 1e-6)
+                    & (fy < 1.0 - 1e-6);
+                if certain {
+                    *slot = iy as u32 * size + ix as u32;
                 }
-                self.set(i, FREE);
             }
+            for (q, &c) in cells.iter().enumerate().take(n - k0) {
+                let cell = if c != u32::MAX {
+                    Some(c as usize)
+                } else {
+                    let s = (k0 + q) as f64 / n.max(1) as f64;
+                    self.cell_of([
+                        from[0] + s * (to[0] - from[0]),
+                        from[1] + s * (to[1] - from[1]),
+                    ])
+                };
+                if let Some(i) = cell {
+                    // Samples are 0.7 cells apart: the same cell again
+                    // changes nothing (it was set free, or the ray stopped
+                    // there).
+                    if i == last {
+                        continue;
+                    }
+                    last = i;
+                    if self.state[i] == OBSTACLE {
+                        return;
+                    }
+                    self.set(i, FREE);
+                }
+            }
+            k0 += BATCH;
         }
     }
 
@@ -233,6 +322,11 @@ impl AgentMap {
             self.set(i, FREE);
         }
         let stride = self.params.stride.max(1);
+        assert!(
+            stride.is_multiple_of(cam.stride.max(1)),
+            "the map reads every {stride}th pixel but the depth camera renders every {}th",
+            cam.stride
+        );
         for j in (0..h).step_by(stride) {
             let y = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t * h as f64 / w as f64;
             for i in (0..w).step_by(stride) {
@@ -332,11 +426,30 @@ impl AgentMap {
 
     /// Free cells next to unknown ones, optionally only where `keep` holds.
     pub fn frontiers(&self, keep: &dyn Fn([f64; 2]) -> bool) -> Vec<usize> {
+        let mut out = Vec::new();
+        self.scan_frontiers(keep, &mut |i| {
+            out.push(i);
+            true
+        });
+        out
+    }
+
+    /// Whether `frontiers(keep)` would find any (stops at the first).
+    pub fn has_frontier(&self, keep: &dyn Fn([f64; 2]) -> bool) -> bool {
+        let mut found = false;
+        self.scan_frontiers(keep, &mut |_| {
+            found = true;
+            false
+        });
+        found
+    }
+
+    /// Frontier cells in row order to `each`, until it returns false.
+    fn scan_frontiers(&self, keep: &dyn Fn([f64; 2]) -> bool, each: &mut dyn FnMut(usize) -> bool) {
         let Some((x0, y0, x1, y1)) = self.known else {
-            return Vec::new();
+            return;
         };
         let n = self.size;
-        let mut out = Vec::new();
         for y in y0.max(1)..=y1.min(n - 2) {
             for x in x0.max(1)..=x1.min(n - 2) {
                 let i = y * n + x;
@@ -345,12 +458,12 @@ impl AgentMap {
                         .iter()
                         .any(|&k| self.state[k] == UNKNOWN)
                     && keep(self.centre(i))
+                    && !each(i)
                 {
-                    out.push(i);
+                    return;
                 }
             }
         }
-        out
     }
 
     /// Cells within `r` of `p` that are not obstacles (a target area).
@@ -410,7 +523,11 @@ impl AgentMap {
             }
         }
         let r = self.params.inflate / self.params.cell;
-        let clearance = landmarks::nav::distance_transform(w, h, &obstacle);
+        let rb = BODY_RADIUS / self.params.cell;
+        // The clearance is only compared with r, rb and 1.5 cells below:
+        // exact up to the largest of them is the same plan.
+        let clearance =
+            landmarks::nav::distance_transform_within(w, h, &obstacle, r.max(rb).max(1.5));
         let mut free: Vec<bool> = clearance.iter().map(|&d| d > r).collect();
         // Near the agent a thinner margin will do, so an agent that ended
         // up inside the inflation (a wall it bumped) can get out.
@@ -440,18 +557,17 @@ impl AgentMap {
                 }
             }
         }
-        let dist = fmm::distance_from_points(grid, &free, &sources, Order::First);
+        let mut dist = fmm::LazyDistance::from_points(grid, &free, &sources, Order::First);
         let origin = [
             wx0 as f64 * self.params.cell - self.params.half_extent,
             wy0 as f64 * self.params.cell - self.params.half_extent,
         ];
         let from_local = [from[0] - origin[0], from[1] - origin[1]];
-        let length = *dist.get(grid.cell_of(from_local)?)?;
+        let length = dist.at(grid.cell_of(from_local)?);
         if !length.is_finite() {
             return None;
         }
-        let path = fmm::shortest_path(grid, &dist, from_local)?;
-        let rb = BODY_RADIUS / self.params.cell;
+        let path = fmm::shortest_path_in(grid, &mut dist, from_local)?;
         let passable = clearance.iter().map(|&d| d > rb).collect();
         Some(Plan {
             path: path
@@ -462,7 +578,7 @@ impl AgentMap {
             field: Some(std::sync::Arc::new(PlanField {
                 origin,
                 grid,
-                dist,
+                dist: std::sync::Mutex::new(dist),
                 passable,
             })),
         })
@@ -518,6 +634,106 @@ pub fn face(pose: MapPose, target: [f64; 2], turn: f64) -> Option<Action> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closer_than_is_hypot_below_the_radius() {
+        let mut x = 0.123_f64;
+        for _ in 0..20_000 {
+            x = (x * 9.87 + 0.311).fract();
+            let (p, q) = ([x * 6.0 - 3.0, x * 37.0 % 5.0], [1.0 - x, x * 3.0]);
+            for r in [0.5, 1.5, (p[0] - q[0]).hypot(p[1] - q[1])] {
+                assert_eq!(
+                    closer_than(p, q, r),
+                    (p[0] - q[0]).hypot(p[1] - q[1]) < r,
+                    "{p:?} {q:?} {r}"
+                );
+            }
+        }
+        assert!(!closer_than([0.0, 0.0], [0.3, 0.4], 0.5)); // exactly 0.5
+        assert!(closer_than([0.0, 0.0], [0.3, 0.4], 0.5 + 1e-15));
+    }
+
+    /// `free_ray` as it was written before its batches: samples by
+    /// division, each through `cell_of`.
+    fn free_ray_by_division(m: &mut AgentMap, from: [f64; 2], to: [f64; 2]) {
+        let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+        let n = (d / (m.params.cell * 0.7)).ceil() as usize;
+        for k in 0..n {
+            let s = k as f64 / n.max(1) as f64;
+            let p = [
+                from[0] + s * (to[0] - from[0]),
+                from[1] + s * (to[1] - from[1]),
+            ];
+            if let Some(i) = m.cell_of(p) {
+                if m.state[i] == OBSTACLE {
+                    return;
+                }
+                m.set(i, FREE);
+            }
+        }
+    }
+
+    #[test]
+    fn batched_rays_free_the_cells_the_divisions_give() {
+        // Random rays (on and off the map, along cell edges) over random
+        // obstacles: both maps must end up the same, cell for cell.
+        let params = MapParams {
+            half_extent: 4.0,
+            ..Default::default()
+        };
+        let (mut a, mut b) = (AgentMap::new(params.clone()), AgentMap::new(params));
+        let mut x = 0.377_f64;
+        let mut next = || {
+            x = (x * 7.31 + 0.173).fract();
+            x
+        };
+        for i in 0..a.state.len() {
+            if next() < 0.02 {
+                a.state[i] = OBSTACLE;
+                b.state[i] = OBSTACLE;
+            }
+        }
+        for k in 0..3000 {
+            let from = [next() * 10.0 - 5.0, next() * 10.0 - 5.0];
+            let mut to = [next() * 10.0 - 5.0, next() * 10.0 - 5.0];
+            if k % 5 == 0 {
+                to[1] = from[1]; // along a row
+            }
+            if k % 7 == 0 {
+                // From a cell corner along a diagonal.
+                let c = [
+                    (from[0] / 0.05).round() * 0.05,
+                    (from[1] / 0.05).round() * 0.05,
+                ];
+                a.free_ray(c, [c[0] + 1.0, c[1] + 1.0]);
+                free_ray_by_division(&mut b, c, [c[0] + 1.0, c[1] + 1.0]);
+            }
+            a.free_ray(from, to);
+            free_ray_by_division(&mut b, from, to);
+        }
+        assert_eq!(a.state, b.state);
+        assert_eq!(a.known, b.known);
+        assert!(a.state.iter().filter(|&&s| s == FREE).count() > 1000);
+    }
+
+    #[test]
+    fn has_frontier_agrees_with_frontiers() {
+        let mut m = AgentMap::new(MapParams {
+            half_extent: 2.0,
+            ..Default::default()
+        });
+        assert!(!m.has_frontier(&|_| true) && m.frontiers(&|_| true).is_empty());
+        m.free_ray([0.0, 0.0], [1.0, 0.3]);
+        let all = m.frontiers(&|_| true);
+        assert!(!all.is_empty() && m.has_frontier(&|_| true));
+        // Only the ones beyond x = 0.9: still some; beyond 5 m: none.
+        assert!(m.has_frontier(&|p| p[0] > 0.9));
+        assert_eq!(
+            m.has_frontier(&|p| p[0] > 5.0),
+            !m.frontiers(&|p| p[0] > 5.0).is_empty()
+        );
+        assert!(!m.has_frontier(&|p| p[0] > 5.0));
+    }
 
     #[test]
     fn headings_and_axes_agree_with_gps_conventions() {

@@ -5,7 +5,7 @@
 //! and projections exist once; the trainer's RL skills implement the same
 //! trait and plug into the same controller (`hlpo_agent`).
 
-use crate::mapping::{face, follow, AgentMap, MapParams, MapPose, Plan, PlanField};
+use crate::mapping::{closer_than, face, follow, AgentMap, MapParams, MapPose, Plan, PlanField};
 use crate::motion::{Follower, Terrain};
 use sim::env::{Action, Env, StartFrameRoom};
 
@@ -128,16 +128,21 @@ impl Shared {
         self.plan = None;
     }
 
+    /// Whether `planned` would return the current plan as it is.
+    pub fn plan_is_fresh(&self) -> bool {
+        self.plan
+            .as_ref()
+            .is_some_and(|(_, at)| self.steps < at + self.params.replan_every)
+    }
+
     /// A plan towards `targets`, remade every `replan_every` steps.
     pub fn planned(
         &mut self,
         pose: MapPose,
         targets: &dyn Fn(&AgentMap) -> Vec<usize>,
     ) -> Option<Plan> {
-        if let Some((p, at)) = &self.plan {
-            if self.steps < at + self.params.replan_every {
-                return Some(p.clone());
-            }
+        if self.plan_is_fresh() {
+            return self.plan.as_ref().map(|(p, _)| p.clone());
         }
         let t = targets(&self.map);
         let p = match self.map.plan(pose.at(), &t) {
@@ -179,9 +184,7 @@ impl Shared {
     /// cannot see from anywhere (behind furniture, under its own blind
     /// spot) would otherwise stay frontiers for ever.
     pub fn reached_near(&self, p: [f64; 2]) -> bool {
-        self.reached
-            .iter()
-            .any(|q| (q[0] - p[0]).hypot(q[1] - p[1]) < REACHED)
+        self.reached.iter().any(|&q| closer_than(q, p, REACHED))
     }
 
     fn drop_goal_near(&mut self, q: [f64; 2], r: f64) {
@@ -332,17 +335,26 @@ impl Skill for Explore {
     }
     fn step(&mut self, s: &mut Shared, input: &SkillInput) -> SkillStep {
         let radius = s.params.area_radius;
-        let frontier: Vec<usize> = {
+        // The whole list only when the plan is remade; between replans
+        // only whether one is left.
+        let fresh = s.plan_is_fresh();
+        let (any, frontier) = {
             let sh = &*s;
             let room = self.room.as_ref();
-            s.map
-                .frontiers(&|p| room.is_none_or(|r| in_area(r, p, radius)) && !sh.reached_near(p))
+            let keep = |p| room.is_none_or(|r| in_area(r, p, radius)) && !sh.reached_near(p);
+            if fresh {
+                (s.map.has_frontier(&keep), Vec::new())
+            } else {
+                let all = s.map.frontiers(&keep);
+                (!all.is_empty(), all)
+            }
         };
         let over = self.room.is_some() && self.steps > s.params.explore_budget;
-        if frontier.is_empty() || over {
+        if !any || over {
             return SkillStep::Done(Outcome::Explored);
         }
         self.steps += 1;
+        // A fresh plan is returned as it is, without asking for targets.
         match s.planned(input.pose, &move |_| frontier.clone()) {
             Some(p) => SkillStep::Act(s.drive(&p, input.pose, input.turn)),
             None => SkillStep::Done(Outcome::Failed("no frontier reachable".into())),

@@ -124,6 +124,7 @@ fn cameras_see_planar_depth_colours_and_instances() {
         height: 49,
         hfov_deg: 60.0,
         position: [0.0, 0.88, 0.0],
+        stride: 1,
     };
     let sensors = SensorSuite {
         depth: Some(DepthSpec {
@@ -165,6 +166,88 @@ fn cameras_see_planar_depth_colours_and_instances() {
     assert!(!mask[32]);
     // The far wall is 2.5 m ahead: planar depth at the top row.
     assert!((o.depth.unwrap()[32] - 2.0 / 4.5).abs() < 1e-4);
+}
+
+#[test]
+fn strided_cameras_render_the_same_bits_at_their_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = SensorSuite::objectnav(65, 49, 0.88);
+    let mut strided = full.clone();
+    for cam in strided.cameras_mut() {
+        cam.stride = 2;
+    }
+    assert!(strided.strided() && !full.strided());
+    assert_eq!(strided.every_pixel(), full);
+    // Facing the bed from x = 7.5: bed, floor and the far wall in view.
+    let at = |sensors: &SensorSuite, noise| {
+        let config = SimConfig {
+            sensors: sensors.clone(),
+            semantic_noise: noise,
+            ..Default::default()
+        };
+        room_env(dir.path(), [7.5, 0.0, 2.0], -FRAC_PI_2, config).observe()
+    };
+    let (a, b) = (at(&full, None), at(&strided, None));
+    let (da, db) = (a.depth.unwrap(), b.depth.unwrap());
+    let (sa, sb) = (a.semantic.unwrap(), b.semantic.unwrap());
+    let (ma, mb) = (a.goal_mask.unwrap(), b.goal_mask.unwrap());
+    let (ra, rb) = (a.rgb.unwrap(), b.rgb.unwrap());
+    let mut rendered = 0;
+    for j in 0..49 {
+        for i in 0..65 {
+            let k = j * 65 + i;
+            if i % 2 == 0 && j % 2 == 0 {
+                assert_eq!(da[k].to_bits(), db[k].to_bits(), "depth at ({i}, {j})");
+                assert_eq!((sa[k], ma[k], ra[k]), (sb[k], mb[k], rb[k]), "({i}, {j})");
+                rendered += 1;
+            } else {
+                // Not rendered: no hit (depth clipped to its minimum).
+                assert_eq!((db[k], sb[k], mb[k], rb[k]), (0.0, 0, false, [0, 0, 0]));
+            }
+        }
+    }
+    assert_eq!(rendered, 33 * 25);
+    assert!(ma.iter().any(|&m| m), "the bed must be in view");
+    // The noise reads whole frames: with it, strided cameras render all.
+    let noise = Some(sim::noise::SemanticNoise::default());
+    let (a, b) = (at(&full, noise.clone()), at(&strided, noise));
+    assert_eq!(a.depth, b.depth);
+    assert_eq!(a.goal_mask, b.goal_mask);
+}
+
+#[test]
+fn the_classical_agents_act_the_same_on_strided_and_whole_frames() {
+    // The classical map reads every second pixel, so its agents ask for
+    // stride-2 cameras: the same episode with whole frames must give the
+    // same actions, step for step.
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["planning", "hlpo-plan"] {
+        let run = |whole: bool| {
+            let mut agent = agents::registry::make(name, 0, "0", &Default::default()).unwrap();
+            let sensors = agent.sensors();
+            assert!(sensors.strided(), "{name} renders what its map reads");
+            let config = SimConfig {
+                sensors: if whole {
+                    sensors.every_pixel()
+                } else {
+                    sensors
+                },
+                ..Default::default()
+            };
+            let mut env = room_env(dir.path(), [2.0, 0.0, 2.5], 0.3, config);
+            let mut actions = Vec::new();
+            while !env.done {
+                let o = env.observe();
+                let a = agent.act(&env, &o);
+                actions.push(a);
+                env.step(a);
+            }
+            (actions, env.result().success)
+        };
+        let (strided, whole) = (run(false), run(true));
+        assert!(strided.0.len() > 10, "{name}: {} steps", strided.0.len());
+        assert_eq!(strided, whole, "{name}");
+    }
 }
 
 #[test]

@@ -230,11 +230,10 @@ impl Marcher {
         }
     }
 
-    /// March from the frozen `seeds` (padded cells); the field, unpadded.
-    fn march(mut self, seeds: &[usize]) -> Vec<f64> {
-        for &i in seeds {
-            self.push_neighbours(i);
-        }
+    /// Freezes the next cell of the front; false when the front is empty
+    /// (every reachable cell frozen).
+    #[inline]
+    fn freeze_next(&mut self) -> bool {
         while let Some((key, cell)) = self.heap.pop() {
             let i = cell as usize;
             // A cell's latest entry carries its current distance.
@@ -244,7 +243,17 @@ impl Marcher {
             self.state[i] = State::Frozen;
             self.frozen[i] = self.dist[i];
             self.push_neighbours(i);
+            return true;
         }
+        false
+    }
+
+    /// March from the frozen `seeds` (padded cells); the field, unpadded.
+    fn march(mut self, seeds: &[usize]) -> Vec<f64> {
+        for &i in seeds {
+            self.push_neighbours(i);
+        }
+        while self.freeze_next() {}
         let mut out = Vec::with_capacity(self.grid.len());
         for y in 0..self.grid.height {
             let row = (y + PAD) * self.stride + PAD;
@@ -268,6 +277,71 @@ pub fn distance_from_points(
     points: &[[f64; 2]],
     order: Order,
 ) -> Vec<f64> {
+    let (m, seeds) = point_sources(grid, free, points, order);
+    m.march(&seeds)
+}
+
+/// A distance field read cell by cell.
+pub trait Field {
+    fn at(&mut self, i: usize) -> f64;
+}
+
+impl Field for &[f64] {
+    #[inline]
+    fn at(&mut self, i: usize) -> f64 {
+        self[i]
+    }
+}
+
+/// `distance_from_points`' field marched only as far as its reads need:
+/// reading a cell that is not frozen yet goes on with the march until it
+/// is (or the front is empty). Frozen values are final and a resumed march
+/// pops the same cells in the same order as an uninterrupted one, so every
+/// value read is bit for bit `distance_from_points`' — the cells beyond the
+/// farthest read are never marched. A plan towards the nearest target
+/// reads about as far as its start's distance.
+pub struct LazyDistance {
+    m: Marcher,
+}
+
+impl LazyDistance {
+    pub fn from_points(grid: Grid, free: &[bool], points: &[[f64; 2]], order: Order) -> Self {
+        let (mut m, seeds) = point_sources(grid, free, points, order);
+        for &i in &seeds {
+            m.push_neighbours(i);
+        }
+        LazyDistance { m }
+    }
+
+    pub fn grid(&self) -> Grid {
+        self.m.grid
+    }
+}
+
+impl Field for LazyDistance {
+    fn at(&mut self, i: usize) -> f64 {
+        let p = self.m.padded(i);
+        while !matches!(self.m.state[p], State::Frozen | State::Blocked) && self.m.freeze_next() {}
+        self.m.dist[p] as f64
+    }
+}
+
+impl std::fmt::Debug for LazyDistance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LazyDistance")
+            .field("grid", &self.m.grid)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The marcher with the cells around each point frozen at their exact
+/// distance to it, and those seeds (padded, sorted).
+fn point_sources(
+    grid: Grid,
+    free: &[bool],
+    points: &[[f64; 2]],
+    order: Order,
+) -> (Marcher, Vec<usize>) {
     let mut m = Marcher::new(grid, free, order);
     let mut seeds = Vec::new();
     for p in points {
@@ -295,7 +369,7 @@ pub fn distance_from_points(
     }
     seeds.sort_unstable();
     seeds.dedup();
-    m.march(&seeds)
+    (m, seeds)
 }
 
 /// scikit-fmm's `distance(phi, dx, order)` on the positive side of the zero
@@ -373,32 +447,40 @@ pub fn distance_from_level_set(grid: Grid, free: &[bool], phi: &[f64], order: Or
 /// gradient says nothing; ends within a cell of distance 0, or at a local
 /// minimum. `None` if `from` is blocked or unreachable.
 pub fn shortest_path(grid: Grid, dist: &[f64], from: [f64; 2]) -> Option<Vec<[f64; 2]>> {
+    shortest_path_in(grid, &mut { dist }, from)
+}
+
+/// `shortest_path` on any `Field` (it reads the cells along the path and
+/// their neighbours, nothing else).
+pub fn shortest_path_in(grid: Grid, dist: &mut dyn Field, from: [f64; 2]) -> Option<Vec<[f64; 2]>> {
     let start = grid.cell_of(from)?;
-    if !dist[start].is_finite() {
+    let d_start = dist.at(start);
+    if !d_start.is_finite() {
         return None;
     }
     let mut path = vec![from];
     let mut p = from;
-    let limit = 8 * (dist[start] / grid.cell) as usize + 64;
+    let limit = 8 * (d_start / grid.cell) as usize + 64;
     for _ in 0..limit {
         let i = grid.cell_of(p)?;
-        if dist[i] <= grid.cell {
+        let d_i = dist.at(i);
+        if d_i <= grid.cell {
             break;
         }
         let mut g = [0.0; 2];
         for (axis, gk) in g.iter_mut().enumerate() {
             let lo = grid
                 .step(i, axis, -1)
-                .map(|n| dist[n])
+                .map(|n| dist.at(n))
                 .filter(|v| v.is_finite());
             let hi = grid
                 .step(i, axis, 1)
-                .map(|n| dist[n])
+                .map(|n| dist.at(n))
                 .filter(|v| v.is_finite());
             *gk = match (lo, hi) {
                 (Some(a), Some(b)) => (b - a) / (2.0 * grid.cell),
-                (Some(a), None) => (dist[i] - a) / grid.cell,
-                (None, Some(b)) => (b - dist[i]) / grid.cell,
+                (Some(a), None) => (d_i - a) / grid.cell,
+                (None, Some(b)) => (b - d_i) / grid.cell,
                 (None, None) => 0.0,
             };
         }
@@ -409,7 +491,10 @@ pub fn shortest_path(grid: Grid, dist: &[f64], from: [f64; 2]) -> Option<Vec<[f6
                 p[1] - 0.5 * grid.cell * g[1] / norm,
             ];
             grid.cell_of(q)
-                .filter(|&n| dist[n].is_finite() && dist[n] <= dist[i] + 1e-9)
+                .filter(|&n| {
+                    let d_n = dist.at(n);
+                    d_n.is_finite() && d_n <= d_i + 1e-9
+                })
                 .map(|_| q)
         } else {
             None
@@ -428,9 +513,9 @@ pub fn shortest_path(grid: Grid, dist: &[f64], from: [f64; 2]) -> Option<Vec<[f6
 
 /// The 8-neighbour of `i` with the smallest distance below `i`'s, not
 /// cutting a blocked corner.
-fn lowest_neighbour(grid: Grid, dist: &[f64], i: usize) -> Option<usize> {
+fn lowest_neighbour(grid: Grid, dist: &mut dyn Field, i: usize) -> Option<usize> {
     let (x, y) = ((i % grid.width) as isize, (i / grid.width) as isize);
-    let mut best = (dist[i], None);
+    let mut best = (dist.at(i), None);
     for dy in -1..=1isize {
         for dx in -1..=1isize {
             let (nx, ny) = (x + dx, y + dy);
@@ -446,12 +531,13 @@ fn lowest_neighbour(grid: Grid, dist: &[f64], i: usize) -> Option<usize> {
             if dx != 0 && dy != 0 {
                 let a = y as usize * grid.width + nx as usize;
                 let b = ny as usize * grid.width + x as usize;
-                if !dist[a].is_finite() || !dist[b].is_finite() {
+                if !dist.at(a).is_finite() || !dist.at(b).is_finite() {
                     continue;
                 }
             }
-            if dist[n] < best.0 {
-                best = (dist[n], Some(n));
+            let d_n = dist.at(n);
+            if d_n < best.0 {
+                best = (d_n, Some(n));
             }
         }
     }
@@ -493,11 +579,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_wall_with_a_door_makes_the_detour_by_hand() {
-        // 10 m × 6 m at 5 cm; a wall at x = 5 m from y = 0 to 5 m (door
-        // above). From (2, 1) to (8, 1): around the wall's end at (5, 5):
-        // |(2,1)→(5,5)| + |(5,5)→(8,1)| = 5 + 5 = 10 m.
+    /// 10 m × 6 m at 5 cm with a two-cell wall at x = 5 m from y = 0 to
+    /// 5 m (a door above it).
+    fn walled_grid() -> (Grid, Vec<bool>) {
         let grid = Grid {
             width: 200,
             height: 120,
@@ -509,6 +593,53 @@ mod tests {
                 free[y * 200 + x] = false;
             }
         }
+        (grid, free)
+    }
+
+    #[test]
+    fn a_lazy_field_reads_the_full_fields_bits_in_any_order() {
+        // The walled grid, two sources, an enclosed pocket; cells read
+        // near-first (as a plan does), then in a scattered order, then all:
+        // every value is the full march's.
+        let (grid, mut free) = walled_grid();
+        for k in 0..20 {
+            free[10 * 200 + 150 + k] = false;
+            free[30 * 200 + 150 + k] = false;
+            free[(10 + k) * 200 + 150] = false;
+            free[(10 + k) * 200 + 170] = false;
+        }
+        let sources = [[2.0, 1.0], [8.5, 5.5]];
+        for order in [Order::First, Order::Second] {
+            let full = distance_from_points(grid, &free, &sources, order);
+            let mut lazy = LazyDistance::from_points(grid, &free, &sources, order);
+            let near = grid.cell_of([2.5, 1.2]).unwrap();
+            assert_eq!(lazy.at(near).to_bits(), full[near].to_bits());
+            let mut i = 12345usize;
+            for _ in 0..2000 {
+                i = (i * 7919 + 17) % grid.len();
+                assert_eq!(lazy.at(i).to_bits(), full[i].to_bits(), "cell {i}");
+            }
+            for (i, v) in full.iter().enumerate() {
+                assert_eq!(lazy.at(i).to_bits(), v.to_bits(), "cell {i}");
+            }
+            assert!(
+                full[25 * 200 + 160].is_infinite(),
+                "the pocket is unreachable"
+            );
+            // The path down a lazy field is the full field's.
+            let mut lazy = LazyDistance::from_points(grid, &free, &sources, order);
+            assert_eq!(
+                shortest_path_in(grid, &mut lazy, [8.0, 1.0]),
+                shortest_path(grid, &full, [8.0, 1.0])
+            );
+        }
+    }
+
+    #[test]
+    fn a_wall_with_a_door_makes_the_detour_by_hand() {
+        // From (2, 1) to (8, 1) on the walled grid: around the wall's end
+        // at (5, 5): |(2,1)→(5,5)| + |(5,5)→(8,1)| = 5 + 5 = 10 m.
+        let (grid, free) = walled_grid();
         let d = distance_from_points(grid, &free, &[[2.0, 1.0]], Order::Second);
         let target = grid.cell_of([8.0, 1.0]).unwrap();
         let got = d[target];

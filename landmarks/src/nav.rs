@@ -534,6 +534,45 @@ pub fn distance_transform(width: usize, height: usize, source: &[bool]) -> Vec<f
         .collect()
 }
 
+/// `distance_transform` where it is at most `cap` (bit for bit: both are
+/// the square root of the same integer), `f64::INFINITY` beyond: for
+/// callers that only compare the distance with thresholds up to `cap`
+/// (the planner's obstacle inflation). Each source stamps its disc of
+/// radius `cap`, so the cost follows the sources, not the grid: the
+/// planner's windows are mostly free space.
+pub fn distance_transform_within(
+    width: usize,
+    height: usize,
+    source: &[bool],
+    cap: f64,
+) -> Vec<f64> {
+    let r = cap.max(0.0).floor() as i64;
+    let offsets: Vec<(i64, i64, u64)> = (-r..=r)
+        .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy, (dx * dx + dy * dy) as u64)))
+        .filter(|&(_, _, d2)| (d2 as f64) <= cap * cap)
+        .collect();
+    let mut sq = vec![u64::MAX; width * height];
+    for (i, _) in source.iter().enumerate().filter(|(_, &s)| s) {
+        let (x, y) = ((i % width) as i64, (i / width) as i64);
+        for &(dx, dy, d2) in &offsets {
+            let (nx, ny) = (x + dx, y + dy);
+            if nx >= 0 && ny >= 0 && (nx as usize) < width && (ny as usize) < height {
+                let k = ny as usize * width + nx as usize;
+                sq[k] = sq[k].min(d2);
+            }
+        }
+    }
+    sq.into_iter()
+        .map(|d2| {
+            if d2 == u64::MAX {
+                f64::INFINITY
+            } else {
+                (d2 as f64).sqrt()
+            }
+        })
+        .collect()
+}
+
 /// 4-connected components of `mask` joined where `joined(a, b)`; labels
 /// numbered by size (largest 0), `u32::MAX` outside the mask.
 pub fn components(
@@ -800,6 +839,26 @@ mod tests {
                 })
                 .fold(f64::INFINITY, f64::min);
             assert!((got - best).abs() < 1e-9, "cell {i}: {got} vs {best}");
+        }
+    }
+
+    #[test]
+    fn the_capped_transform_is_the_full_one_up_to_its_cap() {
+        let (w, h) = (41, 29);
+        let src: Vec<bool> = (0..w * h).map(|i| (i * 7919) % 211 == 0).collect();
+        let full = distance_transform(w, h, &src);
+        for cap in [1.5, 3.6, 5.0, 7.3] {
+            let capped = distance_transform_within(w, h, &src, cap);
+            let mut beyond = 0;
+            for (i, (&a, &b)) in full.iter().zip(&capped).enumerate() {
+                if a <= cap {
+                    assert_eq!(a.to_bits(), b.to_bits(), "cell {i}, cap {cap}");
+                } else {
+                    assert_eq!(b, f64::INFINITY, "cell {i}, cap {cap}: {a} vs {b}");
+                    beyond += 1;
+                }
+            }
+            assert!(beyond > 0, "cap {cap} must leave cells beyond it");
         }
     }
 

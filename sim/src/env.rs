@@ -141,6 +141,16 @@ pub fn best_nearby(
     local: [f64; 2],
     to_centre: impl Fn(usize) -> f64,
 ) -> f64 {
+    best_nearby_in(grid, &mut { field }, local, to_centre)
+}
+
+/// `best_nearby` on any field (a lazily marched one reads 9 cells).
+pub fn best_nearby_in(
+    grid: landmarks::fmm::Grid,
+    field: &mut dyn landmarks::fmm::Field,
+    local: [f64; 2],
+    to_centre: impl Fn(usize) -> f64,
+) -> f64 {
     let (ci, cj) = (
         (local[0] / grid.cell).floor() as i64,
         (local[1] / grid.cell).floor() as i64,
@@ -153,8 +163,9 @@ pub fn best_nearby(
                 continue;
             }
             let c = j as usize * grid.width + i as usize;
-            if field[c].is_finite() {
-                best = best.min(field[c] + to_centre(c));
+            let v = field.at(c);
+            if v.is_finite() {
+                best = best.min(v + to_centre(c));
             }
         }
     }
@@ -427,9 +438,18 @@ impl Env {
     }
 
     pub fn observe(&self) -> Observation {
+        // The noise erodes and paints whole regions of the frame: with it,
+        // strided cameras render every pixel.
+        let every_pixel;
+        let suite = if self.config.semantic_noise.is_some() && self.config.sensors.strided() {
+            every_pixel = self.config.sensors.every_pixel();
+            &every_pixel
+        } else {
+            &self.config.sensors
+        };
         let mut obs = sensors::observe(
             &self.scene,
-            &self.config.sensors,
+            suite,
             self.position,
             self.yaw,
             self.pitch,

@@ -4,11 +4,13 @@
 //! (vertex, edge, edge) in leaf order so a leaf is one contiguous read.
 //!
 //! Camera rays are coherent and share their origin, so they are cast in
-//! 16-ray packets (`cast_packet`): the packet descends the tree together
+//! 8-ray packets (`cast_packet`): the packet descends the tree together
 //! and everything that depends only on the eye is computed once per node
 //! and triangle. On the same depth rays of a 190 k-triangle scene this
-//! runs at 2–4× Open3D's Embree per thread, parry3d's `TriMesh` at about
-//! a fifth of Embree (BENCHMARKS.md, `bench/raycast_vs_open3d.py`).
+//! ran at 2–4× Open3D's Embree per thread (AVX-512), parry3d's `TriMesh`
+//! at about a fifth of Embree; on the 1 M-triangle reconstructions, whose
+//! nodes and triangles do not fit the cache, below Embree on an AVX2
+//! machine (BENCHMARKS.md, `bench/raycast_vs_open3d.py`).
 
 use scene::vec3::{cross, dot};
 
@@ -219,8 +221,12 @@ impl Bvh {
     }
 }
 
-/// Rays per packet: a 4 × 4 pixel tile.
-pub const PACKET: usize = 16;
+/// Rays per packet: a 4 × 2 pixel tile (`sensors::TILE_WIDTH` ×
+/// `TILE_HEIGHT`). On the reconstructed 1 M-triangle scenes neighbouring
+/// rays part ways above the leaves and a 16-ray packet pays for all its
+/// lanes in every leaf any of them visits: 8 rays ran at 2.7 Mrays/s
+/// against 2.2 for 16, 2.0 for 4 and 1.7 for 1 (AVX2, one thread).
+pub const PACKET: usize = 8;
 
 impl Bvh {
     /// The nearest hits of up to `PACKET` rays from one `eye` (a camera):

@@ -1,7 +1,7 @@
 //! Pinhole cameras rendered by ray casting: depth (planar, habitat's
 //! clipping and normalisation), RGB (texture at the hit), semantic (HM3D
 //! instance ids) and the goal mask. Cameras share hits when their
-//! resolution, field of view and pose agree.
+//! resolution, field of view, stride and pose agree.
 
 use crate::raycast::{Hit, PACKET};
 use crate::world::SimScene;
@@ -15,6 +15,21 @@ pub struct CameraSpec {
     /// In the agent frame as habitat gives sensor positions: x right,
     /// y up, z backwards; habitat's ObjectNav sensors sit at [0, 0.88, 0].
     pub position: [f64; 3],
+    /// Pixels rendered: every `stride`-th column of every `stride`-th row
+    /// (from the top-left); the others are left empty (no hit). The image
+    /// keeps its `width` × `height` geometry, so an agent that reads only
+    /// those pixels (the classical map reads every second) sees exactly
+    /// what a full render gives it, at 1/stride² of the rays.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub stride: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(s: &usize) -> bool {
+    *s == 1
 }
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -42,6 +57,7 @@ impl SensorSuite {
             height,
             hfov_deg: 79.0,
             position: [0.0, camera_height, 0.0],
+            stride: 1,
         };
         SensorSuite {
             depth: Some(DepthSpec {
@@ -53,6 +69,43 @@ impl SensorSuite {
             rgb: Some(camera.clone()),
             semantic: Some(camera),
         }
+    }
+
+    /// Every camera of the suite (depth's, RGB, semantic).
+    pub fn cameras(&self) -> impl Iterator<Item = &CameraSpec> {
+        [
+            self.depth.as_ref().map(|d| &d.camera),
+            self.rgb.as_ref(),
+            self.semantic.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
+    /// Every camera of the suite, to change.
+    pub fn cameras_mut(&mut self) -> impl Iterator<Item = &mut CameraSpec> {
+        [
+            self.depth.as_mut().map(|d| &mut d.camera),
+            self.rgb.as_mut(),
+            self.semantic.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
+    /// The same cameras rendering every pixel (for whatever reads whole
+    /// frames: the semantic noise, recordings).
+    pub fn every_pixel(&self) -> SensorSuite {
+        let mut s = self.clone();
+        for cam in s.cameras_mut() {
+            cam.stride = 1;
+        }
+        s
+    }
+
+    /// Whether any camera skips pixels.
+    pub fn strided(&self) -> bool {
+        self.cameras().any(|c| c.stride > 1)
     }
 }
 
@@ -95,35 +148,68 @@ pub fn camera_pose(spec: &CameraSpec, position: [f64; 3], yaw: f64, pitch: f64) 
     Pose { eye, yaw, pitch }
 }
 
-/// Ray directions scaled so that the forward component is 1: the hit
-/// distance along them is the planar depth habitat reports.
-pub fn ray(spec: &CameraSpec, pose: &Pose, i: usize, j: usize) -> [f32; 3] {
-    let (f, r, u) = pose.basis();
-    let t = (spec.hfov_deg.to_radians() / 2.0).tan();
-    let x = (2.0 * (i as f64 + 0.5) / spec.width as f64 - 1.0) * t;
-    let y = (1.0 - 2.0 * (j as f64 + 0.5) / spec.height as f64) * t * spec.height as f64
-        / spec.width as f64;
-    [0, 1, 2].map(|k| (f[k] + x * r[k] + y * u[k]) as f32)
+/// One camera's ray directions, scaled so that the forward component is
+/// 1 (the hit distance along them is the planar depth habitat reports);
+/// the pose's basis and the field of view are worked out once per image.
+pub struct CameraRays {
+    basis: ([f64; 3], [f64; 3], [f64; 3]),
+    tan_half: f64,
+    width: f64,
+    height: f64,
 }
 
-/// Hits of every pixel, row by row from the top-left, cast in 4 × 4 tiles
-/// (one ray packet each).
+impl CameraRays {
+    pub fn new(spec: &CameraSpec, pose: &Pose) -> CameraRays {
+        CameraRays {
+            basis: pose.basis(),
+            tan_half: (spec.hfov_deg.to_radians() / 2.0).tan(),
+            width: spec.width as f64,
+            height: spec.height as f64,
+        }
+    }
+
+    /// The ray through the centre of pixel (`i`, `j`), `j` from the top.
+    #[inline(always)]
+    pub fn ray(&self, i: usize, j: usize) -> [f32; 3] {
+        let (f, r, u) = self.basis;
+        let t = self.tan_half;
+        let x = (2.0 * (i as f64 + 0.5) / self.width - 1.0) * t;
+        let y = (1.0 - 2.0 * (j as f64 + 0.5) / self.height) * t * self.height / self.width;
+        [0, 1, 2].map(|k| (f[k] + x * r[k] + y * u[k]) as f32)
+    }
+}
+
+/// A packet's tile of pixels (`TILE_WIDTH` × `TILE_HEIGHT` = `PACKET`):
+/// rows of four are what keeps the packet's rays close on the 1 M-triangle
+/// scenes, where eight rays per packet beat sixteen (BENCHMARKS.md).
+pub const TILE_WIDTH: usize = 4;
+pub const TILE_HEIGHT: usize = PACKET / TILE_WIDTH;
+
+/// Hits of every pixel, row by row from the top-left, cast in tiles (one
+/// ray packet each) over the pixels the camera's stride renders; the
+/// others stay `None`.
 pub fn render_hits(scene: &SimScene, spec: &CameraSpec, pose: &Pose) -> Vec<Option<Hit>> {
     let eye = pose.eye.map(|v| v as f32);
+    let camera = CameraRays::new(spec, pose);
     let (w, h) = (spec.width, spec.height);
+    let s = spec.stride.max(1);
+    // The rendered pixels as a (sw × sh) grid of full-image pixels.
+    let (sw, sh) = (w.div_ceil(s), h.div_ceil(s));
     let mut out = vec![None; w * h];
+    let band_rows = TILE_HEIGHT * s;
     let tile_rows = |(tj, band): (usize, &mut [Option<Hit>])| {
         let mut dirs = Vec::with_capacity(PACKET);
         let mut at = Vec::with_capacity(PACKET);
-        for ti in 0..w.div_ceil(4) {
+        for ti in 0..sw.div_ceil(TILE_WIDTH) {
             dirs.clear();
             at.clear();
-            for dj in 0..4 {
-                for di in 0..4 {
-                    let (i, j) = (ti * 4 + di, tj * 4 + dj);
-                    if i < w && j < h {
-                        dirs.push(ray(spec, pose, i, j));
-                        at.push((j - tj * 4) * w + i);
+            for dj in 0..TILE_HEIGHT {
+                for di in 0..TILE_WIDTH {
+                    let (si, sj) = (ti * TILE_WIDTH + di, tj * TILE_HEIGHT + dj);
+                    if si < sw && sj < sh {
+                        let (i, j) = (si * s, sj * s);
+                        dirs.push(camera.ray(i, j));
+                        at.push((j - tj * band_rows) * w + i);
                     }
                 }
             }
@@ -134,10 +220,14 @@ pub fn render_hits(scene: &SimScene, spec: &CameraSpec, pose: &Pose) -> Vec<Opti
         }
     };
     // Small images: one thread (environments are the parallel unit).
-    if w * h >= 64 * 1024 {
-        out.par_chunks_mut(4 * w).enumerate().for_each(tile_rows);
+    if sw * sh >= 64 * 1024 {
+        out.par_chunks_mut(band_rows * w)
+            .enumerate()
+            .for_each(tile_rows);
     } else {
-        out.chunks_mut(4 * w).enumerate().for_each(tile_rows);
+        out.chunks_mut(band_rows * w)
+            .enumerate()
+            .for_each(tile_rows);
     }
     out
 }
