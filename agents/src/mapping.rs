@@ -315,7 +315,7 @@ impl AgentMap {
         let Some(depth) = &obs.depth else { return };
         let cam = &spec.camera;
         let (w, h) = (cam.width, cam.height);
-        let t = (cam.hfov_deg.to_radians() / 2.0).tan();
+        let plane = sim::sensors::ImagePlane::new(cam);
         let (fwd, right) = pose.axes();
         let at = pose.at();
         if let Some(i) = self.cell_of(at) {
@@ -328,9 +328,9 @@ impl AgentMap {
             cam.stride
         );
         for j in (0..h).step_by(stride) {
-            let y = (1.0 - 2.0 * (j as f64 + 0.5) / h as f64) * t * h as f64 / w as f64;
+            let y = plane.y(j);
             for i in (0..w).step_by(stride) {
-                let x = (2.0 * (i as f64 + 0.5) / w as f64 - 1.0) * t;
+                let x = plane.x(i);
                 let v = depth[j * w + i] as f64;
                 let d = if spec.normalize {
                     spec.min_depth + v * (spec.max_depth - spec.min_depth)

@@ -148,23 +148,51 @@ pub fn camera_pose(spec: &CameraSpec, position: [f64; 3], yaw: f64, pitch: f64) 
     Pose { eye, yaw, pitch }
 }
 
+/// A camera's image plane at forward distance 1: where a pixel's centre
+/// lies, right and up of the optical axis. The sensors' rays and the
+/// agent map's projection of depth both start here.
+#[derive(Clone, Copy, Debug)]
+pub struct ImagePlane {
+    tan_half: f64,
+    width: f64,
+    height: f64,
+}
+
+impl ImagePlane {
+    pub fn new(spec: &CameraSpec) -> ImagePlane {
+        ImagePlane {
+            tan_half: (spec.hfov_deg.to_radians() / 2.0).tan(),
+            width: spec.width as f64,
+            height: spec.height as f64,
+        }
+    }
+
+    /// Right of the axis for column `i`.
+    #[inline(always)]
+    pub fn x(&self, i: usize) -> f64 {
+        (2.0 * (i as f64 + 0.5) / self.width - 1.0) * self.tan_half
+    }
+
+    /// Up from the axis for row `j` (from the top); pixels are square.
+    #[inline(always)]
+    pub fn y(&self, j: usize) -> f64 {
+        (1.0 - 2.0 * (j as f64 + 0.5) / self.height) * self.tan_half * self.height / self.width
+    }
+}
+
 /// One camera's ray directions, scaled so that the forward component is
 /// 1 (the hit distance along them is the planar depth habitat reports);
 /// the pose's basis and the field of view are worked out once per image.
 pub struct CameraRays {
     basis: ([f64; 3], [f64; 3], [f64; 3]),
-    tan_half: f64,
-    width: f64,
-    height: f64,
+    plane: ImagePlane,
 }
 
 impl CameraRays {
     pub fn new(spec: &CameraSpec, pose: &Pose) -> CameraRays {
         CameraRays {
             basis: pose.basis(),
-            tan_half: (spec.hfov_deg.to_radians() / 2.0).tan(),
-            width: spec.width as f64,
-            height: spec.height as f64,
+            plane: ImagePlane::new(spec),
         }
     }
 
@@ -172,9 +200,7 @@ impl CameraRays {
     #[inline(always)]
     pub fn ray(&self, i: usize, j: usize) -> [f32; 3] {
         let (f, r, u) = self.basis;
-        let t = self.tan_half;
-        let x = (2.0 * (i as f64 + 0.5) / self.width - 1.0) * t;
-        let y = (1.0 - 2.0 * (j as f64 + 0.5) / self.height) * t * self.height / self.width;
+        let (x, y) = (self.plane.x(i), self.plane.y(j));
         [0, 1, 2].map(|k| (f[k] + x * r[k] + y * u[k]) as f32)
     }
 }
