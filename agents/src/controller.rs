@@ -121,7 +121,8 @@ impl Hlpo {
         self.shared.forget_plan();
         let trained = match phase {
             Phase::PointNav(k) => self.trained("pointnav", Some(self.rooms[k].clone())),
-            Phase::Explore(_) | Phase::Global => self.trained("explore", None),
+            Phase::Explore(k) => self.trained("explore", Some(self.rooms[k].clone())),
+            Phase::Global => self.trained("explore", None),
             Phase::Reach => self.trained("reacher", None),
             Phase::Start | Phase::Spin(_) => None,
         };
@@ -214,11 +215,31 @@ impl Hlpo {
                 self.decide(format!("{why}: stop"));
                 return Some(Action::Stop);
             }
+            (Phase::Global, Outcome::Explored)
+                if self.skill.as_ref().is_some_and(|s| s.trained()) =>
+            {
+                // A trained Explore's call ends at its training budget (or
+                // its stop), not when the map is explored: a new call while
+                // frontiers are left.
+                let sh = &self.shared;
+                if sh.map.has_frontier(&|p| !sh.reached_near(p)) {
+                    self.decide("explore call over, frontiers left: explore again".into());
+                    self.enter(Phase::Global);
+                } else {
+                    self.decide("nothing left to explore: stop".into());
+                    return Some(Action::Stop);
+                }
+            }
             (Phase::Global, _) => {
                 self.decide("nothing left to explore: stop".into());
                 return Some(Action::Stop);
             }
-            (Phase::Reach, _) => self.enter(self.resume),
+            (Phase::Reach, outcome) => {
+                if let Outcome::Failed(why) = outcome {
+                    self.decide(format!("goal reacher: {why}"));
+                }
+                self.enter(self.resume)
+            }
             (_, _) => self.enter(Phase::Global),
         }
         None

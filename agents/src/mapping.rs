@@ -38,6 +38,20 @@ impl MapPose {
     pub fn at(&self) -> [f64; 2] {
         [self.a, self.b]
     }
+    /// This pose in the frame of `origin` (origin at the origin, facing
+    /// +b): what GPS and compass would read had the episode started at
+    /// `origin`. A skill handed control mid-episode reads these, as its
+    /// training episodes started where it took over.
+    pub fn relative_to(&self, origin: MapPose) -> MapPose {
+        let (fwd, right) = origin.axes();
+        let d = [self.a - origin.a, self.b - origin.b];
+        let turn = self.theta - origin.theta;
+        MapPose {
+            a: d[0] * right[0] + d[1] * right[1],
+            b: d[0] * fwd[0] + d[1] * fwd[1],
+            theta: turn.sin().atan2(turn.cos()),
+        }
+    }
 }
 
 /// Whether `p` and `q` are less than `r` apart: exactly
@@ -714,6 +728,44 @@ mod tests {
         assert_eq!(a.state, b.state);
         assert_eq!(a.known, b.known);
         assert!(a.state.iter().filter(|&&s| s == FREE).count() > 1000);
+    }
+
+    #[test]
+    fn relative_pose_is_what_gps_and_compass_read_from_there() {
+        // habitat's sensors (sim::env) for an episode started at S, read
+        // at P0 and P, against the same sensors for an episode started at
+        // P0: re-zeroing at a hand-over must give the latter.
+        let yaw = |y: f64| [0.0, (y / 2.0).sin(), 0.0, (y / 2.0).cos()];
+        let pose = |start: [f64; 3], ys: f64, p: [f64; 3], y: f64| {
+            let g = sim::env::gps(start, yaw(ys), p);
+            let c = sim::env::compass(yaw(ys), yaw(y));
+            MapPose {
+                a: g[1],
+                b: g[0],
+                theta: c,
+            }
+        };
+        let s = ([1.0, 0.2, -3.0], 0.7);
+        for (p0, y0, p, y) in [
+            ([2.5, 0.2, -1.0], 2.9, [0.5, 0.2, 1.5], -2.8),
+            ([-4.0, 0.2, 2.0], -1.2, [-4.0, 0.2, 2.0], 1.9),
+            (
+                [0.0, 0.2, 0.0],
+                0.7,
+                [3.0, 0.2, -2.0],
+                0.7 + std::f64::consts::PI,
+            ),
+        ] {
+            let handed = pose(s.0, s.1, p0, y0);
+            let now = pose(s.0, s.1, p, y);
+            let want = pose(p0, y0, p, y);
+            let got = now.relative_to(handed);
+            assert!((got.a - want.a).abs() < 1e-9, "{got:?} {want:?}");
+            assert!((got.b - want.b).abs() < 1e-9, "{got:?} {want:?}");
+            let dt = got.theta - want.theta;
+            assert!(dt.sin().abs() < 1e-9 && dt.cos() > 0.0, "{got:?} {want:?}");
+            assert!(got.theta.abs() <= std::f64::consts::PI + 1e-12);
+        }
     }
 
     #[test]

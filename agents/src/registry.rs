@@ -31,8 +31,17 @@ fn hlpo_trained(
     episode: &str,
     ctx: &AgentContext,
 ) -> Box<dyn Agent> {
+    let needed = policies_needed(name);
+    let policies = ctx
+        .policies
+        .iter()
+        .filter(|(k, _)| needed.contains(&k.as_str()))
+        .map(|(k, p)| (k.clone(), p.clone()))
+        .collect();
     let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
-    h.use_policies(name, ctx.policies.clone(), seed, episode);
+    // Only its own skills trained: HLPO(Map)'s PointNav stays on the map
+    // even when a PointNav run is given for the other agents.
+    h.use_policies(name, policies, seed, episode);
     Box::new(h)
 }
 
@@ -72,6 +81,12 @@ pub const REGISTRY: &[AgentEntry] = &[
         about: "HLPO with the trained skills",
         policies: &["pointnav", "explore", "reacher"],
         build: |seed, episode, ctx| hlpo_trained("hlpo", Variant::Plan, seed, episode, ctx),
+    },
+    AgentEntry {
+        name: "hlpo-map-rl",
+        about: "HLPO(Map) with trained Explore and GoalReacher",
+        policies: &["explore", "reacher"],
+        build: |seed, episode, ctx| hlpo_trained("hlpo-map-rl", Variant::Map, seed, episode, ctx),
     },
     AgentEntry {
         name: "2rl",

@@ -187,7 +187,21 @@ impl Shared {
         self.reached.iter().any(|&q| closer_than(q, p, REACHED))
     }
 
-    fn drop_goal_near(&mut self, q: [f64; 2], r: f64) {
+    /// The mapped goal cell nearest to `at`: (distance, cell).
+    pub fn nearest_goal(&self, at: [f64; 2]) -> Option<(f64, usize)> {
+        self.map
+            .goal
+            .iter()
+            .map(|&c| {
+                let q = self.map.centre(c);
+                ((q[0] - at[0]).hypot(q[1] - at[1]), c)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// Forgets the goal cells within `r` of `q` (a false or unreachable
+    /// detection).
+    pub fn drop_goal_near(&mut self, q: [f64; 2], r: f64) {
         let map = &self.map;
         let keep: Vec<usize> = map
             .goal
@@ -387,17 +401,7 @@ impl Skill for GoalReacher {
         let (pose, turn) = (input.pose, input.turn);
         // Each pass either acts or drops goals; a few passes at most.
         for _ in 0..4 {
-            let at = pose.at();
-            let nearest = s
-                .map
-                .goal
-                .iter()
-                .map(|&c| {
-                    let q = s.map.centre(c);
-                    ((q[0] - at[0]).hypot(q[1] - at[1]), c)
-                })
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-            let Some((d, c)) = nearest else {
+            let Some((d, c)) = s.nearest_goal(pose.at()) else {
                 return SkillStep::Done(Outcome::GoalLost);
             };
             let q = s.map.centre(c);

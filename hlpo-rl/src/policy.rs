@@ -5,6 +5,7 @@
 use crate::flat::floats;
 use crate::nets::{Inputs, Policy};
 use crate::presets::{Preset, Skill};
+use crate::tasks::TaskParams;
 use crate::train::TrainConfig;
 use agents::agent::{trained_sensors, Agent, TrainedPolicy, TRAINED_HEIGHT, TRAINED_WIDTH};
 use agents::mapping::MapPose;
@@ -19,6 +20,9 @@ use std::sync::Arc;
 
 pub struct LoadedPolicy {
     pub preset: Preset,
+    /// The task it was trained on: its episode budgets are the skill's
+    /// budgets inside the controller.
+    pub task: TaskParams,
     model: Policy,
     device: Device,
 }
@@ -40,6 +44,7 @@ impl LoadedPolicy {
             .map_err(|e| format!("{}: {e:?}", model_path.display()))?;
         Ok(LoadedPolicy {
             preset: cfg.preset,
+            task: cfg.task,
             model,
             device,
         })
@@ -166,6 +171,18 @@ pub fn gps_compass(obs: &Observation) -> [f32; 4] {
     [obs.gps[0], obs.gps[1], obs.compass.cos(), obs.compass.sin()]
 }
 
+/// GPS and compass of `pose` re-zeroed at `origin` (a skill's hand-over),
+/// in `gps_compass`'s layout: (forward, right, cos, sin).
+pub fn gps_compass_from(pose: MapPose, origin: MapPose) -> [f32; 4] {
+    let r = pose.relative_to(origin);
+    [
+        r.b as f32,
+        r.a as f32,
+        (r.theta as f32).cos(),
+        (r.theta as f32).sin(),
+    ]
+}
+
 /// The point goal `target` (start frame) as PointNav's network reads it.
 pub fn point_goal(pose: MapPose, target: [f64; 2]) -> [f32; 3] {
     let (fwd, right) = pose.axes();
@@ -209,13 +226,32 @@ impl Agent for E2eRl {
 }
 
 /// HLPO's skills as trained policies, behind the classical skills' trait.
+/// Each call is an episode of the skill's training task begun where the
+/// controller hands over: GPS and compass re-zeroed there, the recurrent
+/// state zeroed, the training episode's length as the budget, and a way
+/// to hand control back (PointNav: arrived, or the budget spent; Explore:
+/// the budget, its stop, or the room left; GoalReacher: the budget spent
+/// or no mapped goal left). GoalReacher's stop is the episode's.
 pub struct RlSkill {
     kind: Skill,
     runner: PolicyRunner,
-    /// PointNav's landmark (start frame) and its arrival test.
+    /// PointNav's landmark and Explore's room (start frame).
     room: Option<StartFrameRoom>,
+    /// Where the call began (its GPS/compass origin).
+    origin: Option<MapPose>,
     steps: usize,
+    /// PointNav's stops short of the room so far.
+    stopped_short: usize,
+    /// Explore's consecutive steps outside its room.
+    outside: usize,
 }
+
+/// PointNav's stops short of its room before the call fails (each one
+/// restarts the policy where it stopped).
+const STOPS_SHORT: usize = 3;
+/// Explore's steps outside its room (beyond `area_radius` of an outline-less
+/// centre) before the call ends: a room left is not explored.
+const OUTSIDE_STEPS: usize = 5;
 
 impl RlSkill {
     pub fn new(
@@ -228,7 +264,19 @@ impl RlSkill {
             kind: policy.skill(),
             runner: PolicyRunner::new(policy, seed, episode),
             room,
+            origin: None,
             steps: 0,
+            stopped_short: 0,
+            outside: 0,
+        }
+    }
+
+    /// The call's budget: its training episode's length.
+    fn budget(&self) -> usize {
+        let task = &self.runner.policy.task;
+        match self.kind {
+            Skill::Explore => task.explore_budget,
+            _ => task.max_steps,
         }
     }
 }
@@ -251,6 +299,23 @@ impl agents::skills::Skill for RlSkill {
         let pose = input.pose;
         let obs = input.obs;
         let category = input.env.episode.object_category.clone();
+        let origin = *self.origin.get_or_insert(pose);
+        if self.steps >= self.budget() {
+            if self.kind == Skill::Reacher {
+                // Not reached in a training episode's length: the goal is
+                // taken for false or unreachable, or the controller would
+                // hand it straight back.
+                if let Some((_, c)) = s.nearest_goal(pose.at()) {
+                    let q = s.map.centre(c);
+                    s.drop_goal_near(q, 1.5);
+                }
+                return SkillStep::Done(Outcome::Failed("goal not reached in budget".into()));
+            }
+            return SkillStep::Done(match self.kind {
+                Skill::Explore => Outcome::Explored,
+                _ => Outcome::Failed("not reached in budget".into()),
+            });
+        }
         match self.kind {
             Skill::PointNav => {
                 let Some(room) = &self.room else {
@@ -258,9 +323,6 @@ impl agents::skills::Skill for RlSkill {
                 };
                 if agents::skills::in_room(room, pose.at(), s.params.arrive) {
                     return SkillStep::Done(Outcome::Arrived);
-                }
-                if self.steps > s.params.pointnav_budget {
-                    return SkillStep::Done(Outcome::Failed("not reached in budget".into()));
                 }
                 self.steps += 1;
                 let v = point_goal(pose, room.center);
@@ -274,28 +336,53 @@ impl agents::skills::Skill for RlSkill {
                     {
                         SkillStep::Done(Outcome::Arrived)
                     }
-                    Action::Stop => SkillStep::Done(Outcome::Failed("stopped short".into())),
+                    Action::Stop => {
+                        self.stopped_short += 1;
+                        if self.stopped_short >= STOPS_SHORT {
+                            return SkillStep::Done(Outcome::Failed("stopped short".into()));
+                        }
+                        // A fresh try from here, after a look aside.
+                        s.decide("pointnav stopped short of the room: restarted".into());
+                        self.runner.restart();
+                        SkillStep::Act(Action::TurnLeft)
+                    }
                     a => SkillStep::Act(a),
                 }
             }
             Skill::Explore => {
-                if self.steps >= s.params.explore_budget {
-                    return SkillStep::Done(Outcome::Explored);
+                if let Some(room) = &self.room {
+                    if agents::skills::in_area(room, pose.at(), s.params.area_radius) {
+                        self.outside = 0;
+                    } else {
+                        self.outside += 1;
+                        if self.outside >= OUTSIDE_STEPS {
+                            s.decide("explore left its room".into());
+                            return SkillStep::Done(Outcome::Explored);
+                        }
+                    }
                 }
                 self.steps += 1;
-                match self.runner.act(
-                    obs,
-                    TRAINED_WIDTH,
-                    TRAINED_HEIGHT,
-                    &gps_compass(obs),
-                    &category,
-                ) {
+                let v = gps_compass_from(pose, origin);
+                match self
+                    .runner
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category)
+                {
                     Action::Stop => SkillStep::Done(Outcome::Explored),
                     a => SkillStep::Act(a),
                 }
             }
-            // GoalReacher's stop is the episode's.
-            Skill::Reacher | Skill::E2e => SkillStep::Act(self.runner.act(
+            Skill::Reacher => {
+                if s.map.goal.is_empty() {
+                    return SkillStep::Done(Outcome::GoalLost);
+                }
+                self.steps += 1;
+                let v = gps_compass_from(pose, origin);
+                SkillStep::Act(
+                    self.runner
+                        .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category),
+                )
+            }
+            Skill::E2e => SkillStep::Act(self.runner.act(
                 obs,
                 TRAINED_WIDTH,
                 TRAINED_HEIGHT,

@@ -6,8 +6,10 @@
 //! - Explore: start inside a room; reward the navigable floor area (m²)
 //!   newly seen by the depth camera, −0.01 slack per step; the episode
 //!   ends after its budget (or a stop).
-//! - GoalReacher: start 0.5–3 m from a view point of the episode's
-//!   category, facing the object, with it in view; reward −Δdistance to
+//! - GoalReacher: start 0.5–5 m from a view point of the episode's
+//!   category, the object anywhere in the frame (HLPO's hand-over: the
+//!   goal mapped from up to the depth range, GPS/compass re-zeroed
+//!   there); reward −Δdistance to
 //!   the nearest view point, +2.5 on success, −0.01 per step.
 //! - E2E ObjectNav: the dataset's episodes as they are, with the
 //!   GoalReacher reward.
@@ -562,6 +564,10 @@ impl TaskEnv {
 
 type Sampled = (Env, usize, Option<usize>, [f64; 3]);
 
+/// GoalReacher's farthest start (m, geodesic to a view point): the agent
+/// map's depth range, from where HLPO can first map the goal.
+pub const REACHER_MAX_START: f64 = 5.0;
+
 /// Draws the next episode (up to 200 tries: a draw can fall outside the
 /// geodesic range or see nothing of its goal).
 fn sample(
@@ -657,14 +663,17 @@ fn sample(
                     };
                     return Ok((env, si, Some(ti), task.episode.start_position));
                 }
-                // GoalReacher: a start 0.5–3 m (geodesic) from the goal's
-                // view points, facing the nearest goal object, that sees it.
+                // GoalReacher starts where HLPO hands over to it: the goal
+                // mapped from up to the depth range away (0.5–5 m geodesic
+                // from its view points), anywhere in the frame (a heading
+                // within the camera's field of view of the nearest goal
+                // object), seen in two or more pixels.
                 let scene = &task.scene;
                 let level = task.goal.level;
                 let cells: Vec<usize> = data.main_cells[si][level]
                     .iter()
                     .copied()
-                    .filter(|&c| (0.5..=3.0).contains(&task.goal.dist[c]))
+                    .filter(|&c| (0.5..=REACHER_MAX_START).contains(&task.goal.dist[c]))
                     .collect();
                 if cells.is_empty() {
                     continue;
@@ -684,7 +693,12 @@ fn sample(
                 else {
                     continue;
                 };
-                let yaw = yaw_towards(start, target);
+                let half_fov = config
+                    .sensors
+                    .depth
+                    .as_ref()
+                    .map_or(0.0, |d| d.camera.hfov_deg.to_radians() / 2.0);
+                let yaw = yaw_towards(start, target) + (rng.f64() * 2.0 - 1.0) * half_fov;
                 let mut episode = task.episode.clone();
                 episode.episode_id = id;
                 episode.start_position = start;

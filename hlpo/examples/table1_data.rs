@@ -5,7 +5,12 @@
 //! split `test` of episodes with geodesic ≥ 5 m (`bench/table1.sh` runs
 //! `hlpo eval` on it).
 //!
-//! `cargo run --release -p hlpo --example table1_data -- OUT [SCENES] [EPISODES_PER_SCENE]`
+//! `cargo run --release -p hlpo --example table1_data -- OUT [SCENES] [EPISODES_PER_SCENE] [FIRST_SEED] [SPLIT]`
+//!
+//! The held-out buildings are seeds 1…SCENES, split `test`; a first seed
+//! and split name make other buildings the same way (training buildings
+//! for the skills: seeds 2000 and up, disjoint from every evaluation and
+//! from the statistic's 1000…1059).
 
 use scene::room_stats::RoomStats;
 use std::path::Path;
@@ -14,11 +19,17 @@ fn main() -> anyhow::Result<()> {
     let a: Vec<String> = std::env::args().collect();
     anyhow::ensure!(
         a.len() >= 2,
-        "usage: table1_data OUT [SCENES] [EPISODES_PER_SCENE]"
+        "usage: table1_data OUT [SCENES] [EPISODES_PER_SCENE] [FIRST_SEED] [SPLIT]"
     );
     let out = Path::new(&a[1]);
     let scenes: u64 = a.get(2).map_or(Ok(5), |s| s.parse())?;
     let per_scene: usize = a.get(3).map_or(Ok(24), |s| s.parse())?;
+    let first: u64 = a.get(4).map_or(Ok(1), |s| s.parse())?;
+    let split = a.get(5).map_or("test", String::as_str);
+    anyhow::ensure!(
+        !(first..first + scenes).any(|s| (1000..1060).contains(&s)),
+        "seeds {first}… overlap the statistic's training buildings 1000…1059"
+    );
     std::fs::create_dir_all(out)?;
     // Training: the truth of 60 other buildings (seeds 1000…1059).
     let types: Vec<String> = scene::vocab::room_types().map(String::from).collect();
@@ -40,11 +51,11 @@ fn main() -> anyhow::Result<()> {
         1.0,
     );
     scene::output::write_json(&out.join("room_stats.json"), &serde_json::to_value(&stats)?)?;
-    // Held out: buildings 1…SCENES, 8 rooms each.
+    // Held out (by default): buildings 1…SCENES, 8 rooms each.
     let agent = landmarks::body::Body::default();
     let ds = out.join("ds");
     let mut total = 0;
-    for seed in 1..=scenes {
+    for seed in first..first + scenes {
         let t = scans::truth_scene(seed, 8);
         let folder = out.join(format!("house{seed}"));
         std::fs::create_dir_all(&folder)?;
@@ -70,7 +81,8 @@ fn main() -> anyhow::Result<()> {
         let (content, report) = export::scene_content(&input, &params)?;
         total += report.episodes;
         export::habitat::write_gz(
-            &ds.join("test/content")
+            &ds.join(split)
+                .join("content")
                 .join(format!("{}.json.gz", input.name)),
             &content,
         )?;
@@ -81,7 +93,7 @@ fn main() -> anyhow::Result<()> {
         );
     }
     export::habitat::write_gz(
-        &ds.join("test/test.json.gz"),
+        &ds.join(split).join(format!("{split}.json.gz")),
         &export::habitat::split_file(),
     )?;
     println!(

@@ -127,7 +127,7 @@ fn explore_reward_is_new_navigable_area_seen_minus_slack() {
 }
 
 #[test]
-fn goal_reacher_starts_see_their_goal_within_three_metres() {
+fn goal_reacher_starts_are_hlpo_hand_overs_within_the_depth_range() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
     let agent = landmarks::body::Body::default();
@@ -135,7 +135,17 @@ fn goal_reacher_starts_see_their_goal_within_three_metres() {
     let p = small(Skill::Reacher);
     let params = TaskParams::for_skill(Skill::Reacher);
     let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
-    for k in 0..10 {
+    let half_fov = sim
+        .sensors
+        .depth
+        .as_ref()
+        .unwrap()
+        .camera
+        .hfov_deg
+        .to_radians()
+        / 2.0;
+    let (mut widest, mut farthest) = (0.0f64, 0.0f64);
+    for k in 0..20 {
         let env = TaskEnv::new(
             Skill::Reacher,
             params.clone(),
@@ -148,8 +158,36 @@ fn goal_reacher_starts_see_their_goal_within_three_metres() {
         let seen = obs.goal_mask.unwrap().iter().filter(|&&b| b).count();
         assert!(seen >= 2, "episode {k}: the goal is not in view");
         let d = env.env.start_distance;
-        assert!((0.4..=3.2).contains(&d), "episode {k}: {d} m");
+        assert!((0.4..=5.2).contains(&d), "episode {k}: {d} m");
+        farthest = farthest.max(d);
+        // The nearest goal object's bearing off the heading: within the
+        // camera's half field of view, not always dead ahead.
+        let at = env.env.position;
+        let to = env
+            .env
+            .episode
+            .goals
+            .iter()
+            .flat_map(|g| g.iter())
+            .map(|g| g.position)
+            .min_by(|a, b| {
+                let da = (a[0] - at[0]).hypot(a[2] - at[2]);
+                let db = (b[0] - at[0]).hypot(b[2] - at[2]);
+                da.total_cmp(&db)
+            })
+            .unwrap();
+        let yaw = env.env.yaw;
+        let (fx, fz) = (-yaw.sin(), -yaw.cos());
+        let (dx, dz) = (to[0] - at[0], to[2] - at[2]);
+        let off = (fx * dz - fz * dx).atan2(fx * dx + fz * dz).abs();
+        assert!(
+            off <= half_fov + 1e-6,
+            "episode {k}: {off} rad off the heading"
+        );
+        widest = widest.max(off);
     }
+    assert!(widest > 0.15, "every start faces its goal ({widest} rad)");
+    assert!(farthest > 3.0, "no start beyond the old 3 m ({farthest} m)");
 }
 
 fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
@@ -433,7 +471,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         }
         cmd.output().unwrap()
     };
-    let out = eval("e2e-rl,2rl,hlpo", &policies);
+    let out = eval("e2e-rl,2rl,hlpo,hlpo-map-rl", &policies);
     assert!(
         out.status.success(),
         "{}",
@@ -441,8 +479,8 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     );
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = rows.as_array().unwrap();
-    assert_eq!(rows.len(), 3);
-    for (r, name) in rows.iter().zip(["e2e-rl", "2rl", "hlpo"]) {
+    assert_eq!(rows.len(), 4);
+    for (r, name) in rows.iter().zip(["e2e-rl", "2rl", "hlpo", "hlpo-map-rl"]) {
         assert_eq!(r["agent"], name);
         assert_eq!(r["episodes"], 3);
         let steps = r["steps"].as_f64().unwrap();
