@@ -11,9 +11,9 @@
 set -eu
 out=${1:-/tmp/hlpo-learned}
 seeds=${2:-0}
-reacher=${3:-200000}
+reacher=${3:-600000}
 explore=${4:-120000}
-pointnav=${5:-600000}
+pointnav=${5:-800000}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target}
 cargo build --release -q -p hlpo --bin hlpo --example table1_data
 bin=$CARGO_TARGET_DIR/release
