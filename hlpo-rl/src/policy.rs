@@ -229,7 +229,8 @@ impl Agent for E2eRl {
 /// Each call is an episode of the skill's training task begun where the
 /// controller hands over: GPS and compass re-zeroed there, the recurrent
 /// state zeroed, the training episode's length as the budget, and a way
-/// to hand control back (PointNav: arrived, or the budget spent; Explore:
+/// to hand control back (PointNav: arrived, the budget spent, or its third
+/// stop short of the room, each stop short restarting it; Explore:
 /// the budget, its stop, or the room left; GoalReacher: the budget spent
 /// or no mapped goal left). GoalReacher's stop is the episode's.
 pub struct RlSkill {

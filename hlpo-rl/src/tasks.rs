@@ -284,6 +284,20 @@ fn episode_at(id: String, scene: &SimScene, start: [f64; 3], yaw: f64, category:
     }
 }
 
+/// The episode's goal object nearest to `from` in plan (its position).
+pub fn nearest_goal_object(episode: &Episode, from: [f64; 3]) -> Option<[f64; 3]> {
+    episode
+        .goals
+        .iter()
+        .flat_map(|g| g.iter())
+        .map(|g| g.position)
+        .min_by(|a, b| {
+            let da = (a[0] - from[0]).hypot(a[2] - from[2]);
+            let db = (b[0] - from[0]).hypot(b[2] - from[2]);
+            da.total_cmp(&db)
+        })
+}
+
 /// Yaw that faces `to` from `from` (0 looks down −Z, positive left).
 fn yaw_towards(from: [f64; 3], to: [f64; 3]) -> f64 {
     (-(to[0] - from[0])).atan2(-(to[2] - from[2]))
@@ -679,18 +693,7 @@ fn sample(
                     continue;
                 }
                 let start = scene_point(scene, level, cells[rng.below(cells.len())]);
-                let Some(target) = task
-                    .episode
-                    .goals
-                    .iter()
-                    .flat_map(|g| g.iter())
-                    .map(|g| g.position)
-                    .min_by(|a, b| {
-                        let da = (a[0] - start[0]).hypot(a[2] - start[2]);
-                        let db = (b[0] - start[0]).hypot(b[2] - start[2]);
-                        da.total_cmp(&db)
-                    })
-                else {
+                let Some(target) = nearest_goal_object(&task.episode, start) else {
                     continue;
                 };
                 let half_fov = config

@@ -163,19 +163,7 @@ fn goal_reacher_starts_are_hlpo_hand_overs_within_the_depth_range() {
         // The nearest goal object's bearing off the heading: within the
         // camera's half field of view, not always dead ahead.
         let at = env.env.position;
-        let to = env
-            .env
-            .episode
-            .goals
-            .iter()
-            .flat_map(|g| g.iter())
-            .map(|g| g.position)
-            .min_by(|a, b| {
-                let da = (a[0] - at[0]).hypot(a[2] - at[2]);
-                let db = (b[0] - at[0]).hypot(b[2] - at[2]);
-                da.total_cmp(&db)
-            })
-            .unwrap();
+        let to = hlpo_rl::tasks::nearest_goal_object(&env.env.episode, at).unwrap();
         let yaw = env.env.yaw;
         let (fx, fz) = (-yaw.sin(), -yaw.cos());
         let (dx, dz) = (to[0] - at[0], to[2] - at[2]);
