@@ -215,14 +215,12 @@ impl Hlpo {
                 self.decide(format!("{why}: stop"));
                 return Some(Action::Stop);
             }
-            (Phase::Global, Outcome::Explored)
-                if self.skill.as_ref().is_some_and(|s| s.trained()) =>
-            {
+            (Phase::Global, Outcome::Explored) => {
                 // A trained Explore's call ends at its training budget (or
                 // its stop), not when the map is explored: a new call while
-                // frontiers are left.
+                // frontiers are left (the classical one ends with none).
                 let sh = &self.shared;
-                if sh.map.has_frontier(&|p| !sh.reached_near(p)) {
+                if sh.map.has_frontier(&|p| sh.frontier_open(None, p)) {
                     self.decide("explore call over, frontiers left: explore again".into());
                     self.enter(Phase::Global);
                 } else {

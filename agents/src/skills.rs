@@ -187,6 +187,13 @@ impl Shared {
         self.reached.iter().any(|&q| closer_than(q, p, REACHED))
     }
 
+    /// Whether Explore still goes to the frontier cell at `p`: inside
+    /// `room`'s area (anywhere without a room), not where the agent has
+    /// stood.
+    pub fn frontier_open(&self, room: Option<&StartFrameRoom>, p: [f64; 2]) -> bool {
+        room.is_none_or(|r| in_area(r, p, self.params.area_radius)) && !self.reached_near(p)
+    }
+
     /// The mapped goal cell nearest to `at`: (distance, cell).
     pub fn nearest_goal(&self, at: [f64; 2]) -> Option<(f64, usize)> {
         self.map
@@ -348,14 +355,12 @@ impl Skill for Explore {
         "explore"
     }
     fn step(&mut self, s: &mut Shared, input: &SkillInput) -> SkillStep {
-        let radius = s.params.area_radius;
         // The whole list only when the plan is remade; between replans
         // only whether one is left.
         let fresh = s.plan_is_fresh();
         let (any, frontier) = {
             let sh = &*s;
-            let room = self.room.as_ref();
-            let keep = |p| room.is_none_or(|r| in_area(r, p, radius)) && !sh.reached_near(p);
+            let keep = |p| sh.frontier_open(self.room.as_ref(), p);
             if fresh {
                 (s.map.has_frontier(&keep), Vec::new())
             } else {
