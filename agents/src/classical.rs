@@ -32,17 +32,28 @@ impl Agent for Oracle {
         "oracle"
     }
     fn act(&mut self, env: &Env, _obs: &Observation) -> Action {
-        let turn = env.config.turn_deg.to_radians();
-        self.follower
-            .step(
-                &GoalTerrain(env),
-                env.position,
-                env.yaw,
-                turn,
-                env.config.success_distance,
-            )
-            .unwrap_or(Action::Stop)
+        follow_goal(&mut self.follower, env)
     }
+}
+
+fn follow_goal(follower: &mut Follower, env: &Env) -> Action {
+    let turn = env.config.turn_deg.to_radians();
+    follower
+        .step(
+            &GoalTerrain(env),
+            env.position,
+            env.yaw,
+            turn,
+            env.config.success_distance,
+        )
+        .unwrap_or(Action::Stop)
+}
+
+/// The oracle's action from the environment's state alone (no plan kept
+/// from earlier steps): the label a teacher gives a student that drove
+/// somewhere else than the oracle would have (DAgger's relabelling).
+pub fn oracle_action(env: &Env) -> Action {
+    follow_goal(&mut Follower::default(), env)
 }
 
 /// Uniformly random actions among stop, forward, left and right, seeded

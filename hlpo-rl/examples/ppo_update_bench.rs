@@ -61,6 +61,8 @@ fn main() {
             old_values: Tensor::zeros([rows], &device),
             advantages: Tensor::ones([rows], &device),
             returns: Tensor::ones([rows], &device),
+            // PyTorch's side has no teacher term (plain PPO, as trained by default).
+            teacher: None,
         };
         let loss = ppo::ppo_loss(out.logits, out.values, &targets, &p.ppo);
         let g = loss.total.backward();

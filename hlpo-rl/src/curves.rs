@@ -26,6 +26,10 @@ pub struct Metrics {
     pub value_loss: f64,
     pub entropy: f64,
     pub grad_norm: f64,
+    /// mean −log π(teacher's action); 0 once the teacher term is off.
+    /// Absent from older runs' metrics, which read as 0.
+    #[serde(default)]
+    pub teacher_loss: f64,
     /// Timings vary run to run; `metrics.jsonl` without them is
     /// reproducible (`--resume` included).
     #[serde(skip_serializing_if = "Option::is_none")]

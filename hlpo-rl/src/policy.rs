@@ -50,10 +50,48 @@ impl LoadedPolicy {
         })
     }
 
+    /// A skill shipped in a models folder (`models/PRESET/SKILL/` with
+    /// `config.json` and `model.bpk`, both listed in `models/SHA256SUMS`):
+    /// the digests are checked before it loads, and a run of another
+    /// preset or skill in that place is refused, naming the file.
+    pub fn load_shipped(models: &Path, preset: &str, skill: Skill) -> Result<LoadedPolicy, String> {
+        let rel = format!("{preset}/{}", skill.name());
+        let files = [format!("{rel}/config.json"), format!("{rel}/model.bpk")];
+        let names: Vec<&str> = files.iter().map(String::as_str).collect();
+        scene::checksums::verify(models, &names)?;
+        let run = models.join(&rel);
+        let loaded = LoadedPolicy::load(&run)?;
+        if loaded.preset.name != preset || loaded.skill() != skill {
+            return Err(format!(
+                "{}: a {} run of preset {}, shipped as {preset}/{}",
+                run.join("config.json").display(),
+                loaded.skill().name(),
+                loaded.preset.name,
+                skill.name()
+            ));
+        }
+        Ok(loaded)
+    }
+
     pub fn skill(&self) -> Skill {
         self.preset.skill
     }
 }
+
+/// Where the shipped skills are looked up: `$HLPO_MODELS`, else the
+/// `models/` folder of the source tree this binary was built from.
+pub fn default_models_dir() -> std::path::PathBuf {
+    match std::env::var_os("HLPO_MODELS") {
+        Some(d) => d.into(),
+        None => {
+            let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+            d.canonicalize().unwrap_or(d)
+        }
+    }
+}
+
+/// The preset the shipped skills are trained with (CPU-sized).
+pub const SHIPPED_PRESET: &str = "cpu-small";
 
 impl TrainedPolicy for LoadedPolicy {
     fn into_skill(

@@ -28,6 +28,25 @@ pub struct PpoParams {
     pub minibatches: usize,
     pub rollout: usize,
     pub normalize_advantage: bool,
+    /// Weight of the teacher's cross-entropy −log π(a_teacher) in the loss
+    /// at step 0 (DAgger with the student driving: the privileged oracle
+    /// labels the states the student visits), falling linearly to 0 at
+    /// `teacher_steps` environment steps; 0: plain PPO. Absent from
+    /// older run folders' configs, which read as plain PPO.
+    #[serde(default)]
+    pub teacher_coef: f32,
+    #[serde(default)]
+    pub teacher_steps: u64,
+}
+
+impl PpoParams {
+    /// The teacher term's weight after `run_steps` environment steps.
+    pub fn teacher_weight(&self, run_steps: u64) -> f32 {
+        if self.teacher_coef <= 0.0 || run_steps >= self.teacher_steps {
+            return 0.0;
+        }
+        self.teacher_coef * (1.0 - run_steps as f64 / self.teacher_steps as f64) as f32
+    }
 }
 
 impl Default for PpoParams {
@@ -51,6 +70,8 @@ impl Default for PpoParams {
             // blew the −0.01 slack of a stop up to ±1 and the policy
             // collapsed onto stopping at once within 10 k steps.
             normalize_advantage: false,
+            teacher_coef: 0.0,
+            teacher_steps: 0,
         }
     }
 }
@@ -88,6 +109,8 @@ pub struct LossTargets {
     pub old_values: Tensor<1>,
     pub advantages: Tensor<1>,
     pub returns: Tensor<1>,
+    /// The teacher's actions (`[rows, 1]`) and the term's weight.
+    pub teacher: Option<(Tensor<2, Int>, f32)>,
 }
 
 pub struct Loss {
@@ -95,6 +118,8 @@ pub struct Loss {
     pub action: Tensor<1>,
     pub value: Tensor<1>,
     pub entropy: Tensor<1>,
+    /// mean −log π(a_teacher), unweighted (0 without a teacher).
+    pub teacher: Tensor<1>,
 }
 
 /// PPO's loss (habitat-baselines' form): −mean(min(r·A, clip(r)·A)) +
@@ -113,14 +138,26 @@ pub fn ppo_loss(logits: Tensor<2>, values: Tensor<1>, t: &LossTargets, p: &PpoPa
     let err = (values - t.returns.clone()).square();
     let err_clipped = (clipped - t.returns.clone()).square();
     let value = err.max_pair(err_clipped).mean().mul_scalar(0.5);
-    let entropy = (log_p.clone().exp() * log_p).sum_dim(1).mean().neg();
-    let total = action.clone() + value.clone().mul_scalar(p.value_coef)
+    let entropy = (log_p.clone().exp() * log_p.clone())
+        .sum_dim(1)
+        .mean()
+        .neg();
+    let mut total = action.clone() + value.clone().mul_scalar(p.value_coef)
         - entropy.clone().mul_scalar(p.entropy_coef);
+    let teacher = match &t.teacher {
+        Some((labels, weight)) => {
+            let nll = log_p.gather(1, labels.clone()).reshape([rows]).mean().neg();
+            total = total + nll.clone().mul_scalar(*weight);
+            nll
+        }
+        None => Tensor::zeros([1], &action.device()),
+    };
     Loss {
         total,
         action,
         value,
         entropy,
+        teacher,
     }
 }
 
@@ -268,9 +305,10 @@ mod tests {
             old_values: Tensor::from_data(TensorData::new(vec![0.5f32, 0.5], [2]), &device),
             advantages: Tensor::from_data(TensorData::new(vec![1.0f32, -2.0], [2]), &device),
             returns: Tensor::from_data(TensorData::new(vec![2.0f32, 0.0], [2]), &device),
+            teacher: None,
         };
         let p = PpoParams::default();
-        let loss = ppo_loss(logits, values, &t, &p);
+        let loss = ppo_loss(logits.clone(), values.clone(), &t, &p);
         let scalar = |x: Tensor<1>| x.into_scalar::<f32>();
         // Entropy: row 0 −(¼ ln ¼ · 2 + ½ ln ½) = 1.5 ln 2; row 1 ln 3.
         let entropy = (1.5 * ln2 + 3f32.ln()) / 2.0;
@@ -279,6 +317,33 @@ mod tests {
         assert!((scalar(loss.entropy.clone()) - entropy).abs() < 1e-5);
         let total = 0.2 + 0.5 * 0.445 - 0.01 * entropy;
         assert!((scalar(loss.total) - total).abs() < 1e-5);
+        assert_eq!(scalar(loss.teacher), 0.0);
+        // The teacher says actions 2 and 0: −(ln ¼ + ln ⅓)/2, weighted 0.5.
+        let with_teacher = LossTargets {
+            teacher: Some((
+                Tensor::<2, Int>::from_data(TensorData::new(vec![2i64, 0], [2, 1]), &device),
+                0.5,
+            )),
+            ..t
+        };
+        let loss = ppo_loss(logits, values, &with_teacher, &p);
+        let nll = -(0.25f32.ln() + (1.0f32 / 3.0).ln()) / 2.0;
+        assert!((scalar(loss.teacher) - nll).abs() < 1e-5);
+        assert!((scalar(loss.total) - (total + 0.5 * nll)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_teacher_weight_falls_linearly_to_zero() {
+        let p = PpoParams {
+            teacher_coef: 2.0,
+            teacher_steps: 1000,
+            ..PpoParams::default()
+        };
+        assert_eq!(p.teacher_weight(0), 2.0);
+        assert!((p.teacher_weight(250) - 1.5).abs() < 1e-6);
+        assert_eq!(p.teacher_weight(1000), 0.0);
+        assert_eq!(p.teacher_weight(5000), 0.0);
+        assert_eq!(PpoParams::default().teacher_weight(0), 0.0);
     }
 
     #[test]

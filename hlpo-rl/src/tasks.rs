@@ -298,6 +298,15 @@ pub fn nearest_goal_object(episode: &Episode, from: [f64; 3]) -> Option<[f64; 3]
         })
 }
 
+/// Whether the skill's task has a goal field for the oracle teacher
+/// (Explore has none).
+pub fn has_teacher(skill: Skill) -> bool {
+    match skill {
+        Skill::Explore => false,
+        Skill::PointNav | Skill::Reacher | Skill::E2e => true,
+    }
+}
+
 /// Yaw that faces `to` from `from` (0 looks down −Z, positive left).
 fn yaw_towards(from: [f64; 3], to: [f64; 3]) -> f64 {
     (-(to[0] - from[0])).atan2(-(to[2] - from[2]))
@@ -349,6 +358,13 @@ impl TaskEnv {
 
     pub fn observe(&self) -> Observation {
         self.env.observe()
+    }
+
+    /// The privileged teacher's action from the current state: the oracle
+    /// down the task's own goal field (point goal, or the nearest view
+    /// point for GoalReacher and E2E). Explore has no goal field, so none.
+    pub fn teacher_action(&self) -> Option<Action> {
+        has_teacher(self.skill).then(|| agents::classical::oracle_action(&self.env))
     }
 
     /// Applies `action`; returns the reward, and the finished episode's

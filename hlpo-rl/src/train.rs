@@ -149,6 +149,7 @@ pub struct UpdateReport {
     pub value_loss: f64,
     pub entropy: f64,
     pub grad_norm: f64,
+    pub teacher_loss: f64,
     pub rollout_s: f64,
     pub update_s: f64,
 }
@@ -162,6 +163,7 @@ impl UpdateReport {
             self.value_loss,
             self.entropy,
             self.grad_norm,
+            self.teacher_loss,
             self.rollout_s,
             self.update_s,
         ]
@@ -170,7 +172,7 @@ impl UpdateReport {
     }
 
     fn from_bytes(bytes: &[u8]) -> UpdateReport {
-        let (episodes, f): (Vec<EpisodeStats>, [u64; 6]) =
+        let (episodes, f): (Vec<EpisodeStats>, [u64; 7]) =
             serde_json::from_slice(bytes).expect("a report from a worker of this build");
         let f = f.map(f64::from_bits);
         UpdateReport {
@@ -179,8 +181,9 @@ impl UpdateReport {
             value_loss: f[1],
             entropy: f[2],
             grad_norm: f[3],
-            rollout_s: f[4],
-            update_s: f[5],
+            teacher_loss: f[4],
+            rollout_s: f[5],
+            update_s: f[6],
         }
     }
 }
@@ -196,6 +199,8 @@ struct Rollout {
     values: Vec<f32>,
     rewards: Vec<f32>,
     dones: Vec<bool>,
+    /// The teacher's action at every step (empty without a teacher term).
+    teacher: Vec<i64>,
     state0: Vec<f32>,
 }
 
@@ -253,6 +258,7 @@ impl Worker {
         &mut self,
         preset: &Preset,
         episodes: &mut Vec<EpisodeStats>,
+        teach: bool,
     ) -> (Rollout, Vec<f32>) {
         let n = self.envs.len();
         let t_len = preset.ppo.rollout;
@@ -271,6 +277,7 @@ impl Worker {
             values: Vec::new(),
             rewards: Vec::new(),
             dones: Vec::new(),
+            teacher: Vec::new(),
             state0: self.state.clone(),
         };
         for _ in 0..t_len {
@@ -293,6 +300,12 @@ impl Worker {
             r.masks.extend_from_slice(&self.masks);
             r.actions.extend(actions.iter().map(|&a| a as i64));
             r.values.extend(values);
+            if teach {
+                for e in &self.envs {
+                    let a = e.teacher_action().unwrap_or(Action::Stop);
+                    r.teacher.push(a as i64);
+                }
+            }
             let steps = step_envs(&mut self.envs, &actions);
             self.frames.clear();
             self.vectors.clear();
@@ -330,7 +343,9 @@ impl Worker {
         }
         let mut report = UpdateReport::default();
         let t0 = Instant::now();
-        let (r, next) = self.rollout(preset, &mut report.episodes);
+        let teacher_weight = preset.ppo.teacher_weight(run_steps);
+        let teach = teacher_weight > 0.0 && tasks::has_teacher(preset.skill);
+        let (r, next) = self.rollout(preset, &mut report.episodes, teach);
         report.rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let n = self.envs.len();
@@ -418,6 +433,10 @@ impl Worker {
                         old_values: one(gather_f(&r.values, 1)),
                         advantages: one(gather_f(&adv, 1)),
                         returns: one(gather_f(&ret, 1)),
+                        teacher: teach.then(|| {
+                            let labels = TensorData::new(gather_i(&r.teacher), [k, 1]);
+                            (Tensor::<2, Int>::from_data(labels, d), teacher_weight)
+                        }),
                     };
                     let loss = ppo::ppo_loss(out.logits, out.values, &targets, p);
                     let grads = loss.total.backward();
@@ -425,6 +444,7 @@ impl Worker {
                     report.action_loss += loss.action.into_scalar::<f32>() as f64;
                     report.value_loss += loss.value.into_scalar::<f32>() as f64;
                     report.entropy += loss.entropy.into_scalar::<f32>() as f64;
+                    report.teacher_loss += loss.teacher.into_scalar::<f32>() as f64;
                     g
                 };
                 let mut g = reduce.mean(self.rank, g);
@@ -441,6 +461,7 @@ impl Worker {
         report.value_loss /= batches;
         report.entropy /= batches;
         report.grad_norm /= batches;
+        report.teacher_loss /= batches;
         report.update_s = t1.elapsed().as_secs_f64();
         report
     }
@@ -750,6 +771,7 @@ impl Trainer {
             value_loss: mean(&|r| r.value_loss),
             entropy: mean(&|r| r.entropy),
             grad_norm: mean(&|r| r.grad_norm),
+            teacher_loss: mean(&|r| r.teacher_loss),
             env_steps_per_s: self
                 .timings
                 .then(|| self.steps_per_update() as f64 / rollout_s.max(1e-9)),
@@ -1010,11 +1032,11 @@ fn jsonl(rows: &[Metrics]) -> String {
 
 fn csv(rows: &[Metrics]) -> String {
     let mut s = String::from(
-        "update,env_steps,episodes,reward,success,spl,soft_spl,distance_to_goal,area_m2,episode_steps,collisions,action_loss,value_loss,entropy,grad_norm\n",
+        "update,env_steps,episodes,reward,success,spl,soft_spl,distance_to_goal,area_m2,episode_steps,collisions,action_loss,value_loss,entropy,grad_norm,teacher_loss\n",
     );
     for m in rows {
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             m.update,
             m.env_steps,
             m.episodes,
@@ -1029,7 +1051,8 @@ fn csv(rows: &[Metrics]) -> String {
             m.action_loss,
             m.value_loss,
             m.entropy,
-            m.grad_norm
+            m.grad_norm,
+            m.teacher_loss
         );
     }
     s

@@ -69,6 +69,14 @@ struct PipelineArgs {
     /// given: the runs in OUT/runs/SKILL that exist.
     #[arg(long)]
     policy: Vec<String>,
+    /// The shipped trained skills, for every skill neither --policy nor
+    /// OUT/runs gives (default: $HLPO_MODELS, else the source tree's
+    /// `models/`).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Leave the shipped skills out (only --policy and OUT/runs).
+    #[arg(long)]
+    no_shipped: bool,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Rerun every stage even when its outputs are current.
@@ -178,6 +186,15 @@ struct TrainArgs {
     /// Environments per worker (default: the preset's).
     #[arg(long)]
     envs: Option<usize>,
+    /// Weight of the oracle teacher's cross-entropy in the loss at step 0
+    /// (DAgger: the student drives, the geodesic oracle labels its states),
+    /// falling linearly to 0 at --teacher-steps; default: the preset's.
+    /// PointNav, GoalReacher and E2E only (Explore has no goal field).
+    #[arg(long)]
+    teacher_coef: Option<f32>,
+    /// Environment steps over which the teacher's weight falls to 0.
+    #[arg(long)]
+    teacher_steps: Option<u64>,
     /// The robot body (default: habitat's ObjectNav agent); it must be the
     /// body the dataset's episodes and the scenes' landmarks were made for.
     #[command(flatten)]
@@ -249,6 +266,11 @@ struct EvalArgs {
     /// reacher for `2rl`, e2e for `e2e-rl`. Repeatable.
     #[arg(long)]
     policy: Vec<String>,
+    /// Where the shipped trained skills are (`PRESET/SKILL/` run folders
+    /// and their `SHA256SUMS`), used for every skill no --policy gives;
+    /// default: $HLPO_MODELS, else the source tree's `models/`.
+    #[arg(long)]
+    models: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -312,6 +334,10 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
         eval_episodes: a.eval_episodes,
         record_episodes: a.record_episodes,
         policies,
+        shipped: (!a.no_shipped).then(|| pipeline::Shipped {
+            dir: a.models.unwrap_or_else(hlpo_rl::policy::default_models_dir),
+            preset: hlpo_rl::policy::SHIPPED_PRESET.to_string(),
+        }),
         seed: a.seed,
         force: a.force,
         tools,
@@ -353,6 +379,24 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     let mut preset = presets::preset(preset_name, skill).expect("every PresetArg is a preset");
     if let Some(n) = a.envs {
         preset.envs = n;
+    }
+    if let Some(c) = a.teacher_coef {
+        if !(c.is_finite() && c >= 0.0) {
+            bail!("--teacher-coef {c}: a weight is a finite number ≥ 0");
+        }
+        if c > 0.0 && !tasks::has_teacher(skill) {
+            bail!(
+                "--teacher-coef: {} has no goal field for a teacher",
+                skill.name()
+            );
+        }
+        preset.ppo.teacher_coef = c;
+    }
+    if let Some(n) = a.teacher_steps {
+        preset.ppo.teacher_steps = n;
+    }
+    if preset.ppo.teacher_coef > 0.0 && preset.ppo.teacher_steps == 0 {
+        bail!("--teacher-coef without --teacher-steps: the teacher's weight would be 0 from the start");
     }
     let device_kind = match a.device {
         DeviceArg::Cpu => train::DeviceKind::Cpu,
@@ -429,7 +473,10 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
 fn eval_cmd(a: EvalArgs) -> Result<()> {
     let agent_model = a.body.given()?.unwrap_or_default();
     let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
-    let ctx = agents::agent::AgentContext {
+    // Which weights each trained skill came from, for results.md.
+    let mut weights: std::collections::BTreeMap<String, (String, String, String)> =
+        Default::default();
+    let mut ctx = agents::agent::AgentContext {
         room_stats: match &a.room_stats {
             Some(p) => {
                 let bytes =
@@ -452,6 +499,17 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                         loaded.skill().name()
                     );
                 }
+                let model = std::path::Path::new(run).join("model.bpk");
+                let bytes = std::fs::read(&model)
+                    .with_context(|| format!("{}: cannot read", model.display()))?;
+                weights.insert(
+                    skill.to_string(),
+                    (
+                        loaded.preset.name.clone(),
+                        "--policy".to_string(),
+                        scene::checksums::sha256_hex(&bytes),
+                    ),
+                );
                 m.insert(
                     skill.to_string(),
                     std::sync::Arc::new(loaded) as std::sync::Arc<dyn agents::agent::TrainedPolicy>,
@@ -466,20 +524,58 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             modes.push(*m);
         }
     }
+    let models = a
+        .models
+        .clone()
+        .unwrap_or_else(hlpo_rl::policy::default_models_dir);
+    let preset = hlpo_rl::policy::SHIPPED_PRESET;
+    let shipped = scene::checksums::listed_runs(&models, preset).map_err(|e| anyhow::anyhow!(e))?;
     for n in &names {
         let missing: Vec<&str> = registry::policies_needed(n)
             .iter()
             .copied()
             .filter(|k| !ctx.policies.contains_key(*k))
             .collect();
+        for k in &missing {
+            if !shipped.iter().any(|s| s == k) {
+                continue;
+            }
+            let skill: hlpo_rl::presets::Skill =
+                k.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            let loaded = hlpo_rl::policy::LoadedPolicy::load_shipped(&models, preset, skill)
+                .map_err(|e| anyhow::anyhow!("the shipped {k} skill: {e}"))?;
+            let bytes = std::fs::read(models.join(format!("{preset}/{k}/model.bpk")))?;
+            weights.insert(
+                k.to_string(),
+                (
+                    preset.to_string(),
+                    format!("shipped models/{preset}/{k}"),
+                    scene::checksums::sha256_hex(&bytes),
+                ),
+            );
+            ctx.policies.insert(
+                k.to_string(),
+                std::sync::Arc::new(loaded) as std::sync::Arc<dyn agents::agent::TrainedPolicy>,
+            );
+        }
+        let missing: Vec<&&str> = missing
+            .iter()
+            .filter(|k| !ctx.policies.contains_key(**k))
+            .collect();
         if !missing.is_empty() {
             bail!(
-                "--agent {n} needs trained policies: pass --policy {}",
+                "--agent {n} needs trained policies: pass --policy {} (the models folder {} ships {})",
                 missing
                     .iter()
                     .map(|k| format!("{k}=RUN"))
                     .collect::<Vec<_>>()
-                    .join(" --policy ")
+                    .join(" --policy "),
+                models.display(),
+                if shipped.is_empty() {
+                    "none".to_string()
+                } else {
+                    shipped.join(", ")
+                }
             );
         }
         if registry::entry(n).is_none() {
@@ -579,10 +675,14 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         let rows = serde_json::to_value(&summaries)?;
         scene::output::write_json(&out.join("summary.json"), &rows)?;
         scene::output::write_json(&out.join("results.json"), &rows)?;
-        scene::output::write_atomic(
-            &out.join("results.md"),
-            eval::results_markdown(&summaries).as_bytes(),
-        )?;
+        let mut md = eval::results_markdown(&summaries);
+        if !weights.is_empty() {
+            md += "\n## Trained weights\n\n| skill | preset | from | model.bpk SHA-256 |\n|---|---|---|---|\n";
+            for (skill, (preset, from, sha)) in &weights {
+                md += &format!("| {skill} | {preset} | {from} | `{sha}` |\n");
+            }
+        }
+        scene::output::write_atomic(&out.join("results.md"), md.as_bytes())?;
     }
     if a.json {
         if summaries.len() == 1 {

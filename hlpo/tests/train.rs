@@ -178,6 +178,75 @@ fn goal_reacher_starts_are_hlpo_hand_overs_within_the_depth_range() {
     assert!(farthest > 3.0, "no start beyond the old 3 m ({farthest} m)");
 }
 
+#[test]
+fn the_oracle_teacher_drives_pointnav_and_goal_reacher_episodes_to_success() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let agent = landmarks::body::Body::default();
+    for skill in [Skill::PointNav, Skill::Reacher, Skill::Explore] {
+        let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, skill).unwrap());
+        let p = small(skill);
+        let params = TaskParams::for_skill(skill);
+        let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
+        let mut successes = 0;
+        for k in 0..10 {
+            let rng = scene::rng::SplitMix64::keyed(k, skill.name());
+            let mut env =
+                TaskEnv::new(skill, params.clone(), sim.clone(), data.clone(), rng).unwrap();
+            let Some(_) = env.teacher_action() else {
+                assert_eq!(skill, Skill::Explore, "{skill:?} has no teacher");
+                continue;
+            };
+            let stats = loop {
+                let a = env.teacher_action().unwrap();
+                if let (_, Some(stats), _) = env.step(a) {
+                    break stats;
+                }
+            };
+            successes += stats.success as usize;
+        }
+        // The simulator's own success rule judges the teacher's episodes.
+        if skill != Skill::Explore {
+            assert!(
+                successes >= 9,
+                "{skill:?}: teacher succeeded {successes} of 10"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_teacher_term_pulls_the_policy_towards_the_teacher() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointnav_data(dir.path());
+    let mut plain = Trainer::new(
+        config(Skill::PointNav, 1, 8),
+        data.clone(),
+        burn::tensor::Device::flex(),
+    )
+    .unwrap();
+    let mut c = config(Skill::PointNav, 1, 8);
+    c.preset.ppo.teacher_coef = 5.0;
+    c.preset.ppo.teacher_steps = c.steps * 100;
+    let mut taught = Trainer::new(c, data, burn::tensor::Device::flex()).unwrap();
+    let (mut first, mut last) = (0.0, 0.0);
+    for u in 0..8 {
+        assert_eq!(
+            plain.step().teacher_loss,
+            0.0,
+            "no teacher, no teacher term"
+        );
+        let m = taught.step();
+        // At the start the stop bias (−5) and 4 actions: about ln 3.
+        if u == 0 {
+            first = m.teacher_loss;
+            assert!((0.8..1.6).contains(&first), "{first}");
+        }
+        last = m.teacher_loss;
+    }
+    assert!(last < 0.8 * first, "teacher loss {first} → {last}");
+}
+
 fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
     let preset = small(skill);
     let per = (workers * preset.envs * preset.ppo.rollout) as u64;
@@ -360,7 +429,7 @@ fn bad_runs_are_refused_with_the_reason() {
 }
 
 #[test]
-fn the_cli_names_unknown_skills_presets_and_devices() {
+fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
     let bin = env!("CARGO_BIN_EXE_hlpo");
     let dir = tempfile::tempdir().unwrap();
     for (args, want) in [
@@ -372,6 +441,32 @@ fn the_cli_names_unknown_skills_presets_and_devices() {
         (
             vec!["train", "pointnav", "--device", "tpu"],
             "invalid value 'tpu' for '--device <DEVICE>'",
+        ),
+        (
+            vec![
+                "train",
+                "explore",
+                "--teacher-coef",
+                "1",
+                "--teacher-steps",
+                "9",
+            ],
+            "explore has no goal field for a teacher",
+        ),
+        (
+            vec!["train", "pointnav", "--teacher-coef", "1"],
+            "without --teacher-steps",
+        ),
+        (
+            vec![
+                "train",
+                "pointnav",
+                "--teacher-coef",
+                "NaN",
+                "--teacher-steps",
+                "9",
+            ],
+            "--teacher-coef NaN",
         ),
     ] {
         let mut cmd = std::process::Command::new(bin);
@@ -440,6 +535,8 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         );
         policies.push(format!("{skill}={}", run.display()));
     }
+    // Only the runs given: a models folder with nothing shipped.
+    let no_models = dir.path().join("no-models");
     let eval = |agents: &str, policies: &[String]| {
         let mut cmd = std::process::Command::new(bin);
         cmd.args([
@@ -453,7 +550,9 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
             agents,
             "--dataset",
         ])
-        .arg(&ds);
+        .arg(&ds)
+        .arg("--models")
+        .arg(&no_models);
         for p in policies {
             cmd.args(["--policy", p]);
         }
@@ -479,12 +578,168 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     let out = eval("hlpo", &policies[1..]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--policy pointnav=RUN"), "{err}");
+    assert!(
+        err.contains("--policy pointnav=RUN") && err.contains("ships none"),
+        "{err}"
+    );
     let wrong = vec![policies[1].replacen("explore=", "reacher=", 1)];
     let out = eval("2rl", &wrong);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("trained explore, not reacher"),
         "{err}"
+    );
+}
+
+/// Copies the shipped models folder (`models/`) into `to`.
+fn copy_models(to: &Path) -> std::path::PathBuf {
+    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    for f in scene::checksums::parse(&std::fs::read_to_string(from.join("SHA256SUMS")).unwrap())
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .chain(["SHA256SUMS"])
+    {
+        std::fs::create_dir_all(to.join(f).parent().unwrap()).unwrap();
+        std::fs::copy(from.join(f), to.join(f)).unwrap();
+    }
+    to.to_owned()
+}
+
+/// Rewrites `models/SHA256SUMS` for the files as they are now.
+fn reseal(models: &Path) {
+    let sums =
+        scene::checksums::parse(&std::fs::read_to_string(models.join("SHA256SUMS")).unwrap())
+            .unwrap();
+    let text: String = sums
+        .keys()
+        .map(|f| {
+            format!(
+                "{}  {f}\n",
+                scene::checksums::sha256_hex(&std::fs::read(models.join(f)).unwrap())
+            )
+        })
+        .collect();
+    std::fs::write(models.join("SHA256SUMS"), text).unwrap();
+}
+
+#[test]
+fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
+    let bin = env!("CARGO_BIN_EXE_hlpo");
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    // Every shipped file is the one its SHA256SUMS records.
+    let sums =
+        scene::checksums::parse(&std::fs::read_to_string(shipped.join("SHA256SUMS")).unwrap())
+            .unwrap();
+    let files: Vec<&str> = sums.keys().map(String::as_str).collect();
+    scene::checksums::verify(&shipped, &files).unwrap();
+    assert_eq!(
+        scene::checksums::listed_runs(&shipped, "cpu-small").unwrap(),
+        ["explore", "pointnav", "reacher"]
+    );
+    let ds = common::virtual_dataset(dir.path(), &[4], 4);
+    let eval = |models: &Path, agents: &str, out: &Path| {
+        std::process::Command::new(bin)
+            .args([
+                "eval",
+                "--split",
+                "val",
+                "--episodes",
+                "2",
+                "--agent",
+                agents,
+                "--dataset",
+            ])
+            .arg(&ds)
+            .arg("--models")
+            .arg(models)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    // No --policy: the shipped skills, named with their digests in results.md.
+    let out = eval(&shipped, "hlpo,2rl,hlpo-map-rl", &dir.path().join("eval"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(dir.path().join("eval/results.md")).unwrap();
+    for skill in ["pointnav", "explore", "reacher"] {
+        let sha = &sums[&format!("cpu-small/{skill}/model.bpk")];
+        assert!(
+            md.contains(&format!(
+                "| {skill} | cpu-small | shipped models/cpu-small/{skill} | `{sha}` |"
+            )),
+            "{md}"
+        );
+    }
+    // E2E is not shipped: it still needs --policy.
+    let out = eval(&shipped, "e2e-rl", &dir.path().join("e2e"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--policy e2e=RUN"),
+        "{err}"
+    );
+    // A truncated model, a missing config, a run of another skill or
+    // preset in a skill's place: refused before any episode, naming it.
+    let broken = |name: &str, edit: &dyn Fn(&Path), want: &[&str]| {
+        let models = copy_models(&dir.path().join(name));
+        edit(&models);
+        let out = eval(&models, "hlpo", &dir.path().join(format!("out-{name}")));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name}: accepted");
+        for w in want {
+            assert!(err.contains(w), "{name}: {err}");
+        }
+        assert!(
+            !dir.path().join(format!("out-{name}/results.md")).exists(),
+            "{name}: partial output"
+        );
+    };
+    broken(
+        "truncated",
+        &|m| {
+            let f = m.join("cpu-small/pointnav/model.bpk");
+            let bytes = std::fs::read(&f).unwrap();
+            std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+        },
+        &["cpu-small/pointnav/model.bpk", "truncated or replaced"],
+    );
+    broken(
+        "missing",
+        &|m| std::fs::remove_file(m.join("cpu-small/explore/config.json")).unwrap(),
+        &["cpu-small/explore/config.json"],
+    );
+    broken(
+        "other-skill",
+        &|m| {
+            for f in ["config.json", "model.bpk"] {
+                std::fs::copy(
+                    m.join("cpu-small/reacher").join(f),
+                    m.join("cpu-small/pointnav").join(f),
+                )
+                .unwrap();
+            }
+            reseal(m);
+        },
+        &[
+            "cpu-small/pointnav/config.json",
+            "a reacher run of preset cpu-small, shipped as cpu-small/pointnav",
+        ],
+    );
+    broken(
+        "other-preset",
+        &|m| {
+            let f = m.join("cpu-small/explore/config.json");
+            let mut cfg: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
+            cfg["preset"]["name"] = "paper".into();
+            std::fs::write(&f, serde_json::to_vec(&cfg).unwrap()).unwrap();
+            reseal(m);
+        },
+        &["cpu-small/explore/config.json", "of preset paper"],
     );
 }

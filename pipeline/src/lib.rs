@@ -53,11 +53,21 @@ pub struct Options {
     /// Trained policies (`SKILL=RUN`) for the RL agents; none given: the
     /// runs in `OUT/runs/<skill>/` that hold a `model.bpk`.
     pub policies: Vec<(String, PathBuf)>,
+    /// The shipped trained skills (`models/`), for every skill neither
+    /// `policies` nor `OUT/runs/` gives; `None`: those rows are left out.
+    pub shipped: Option<Shipped>,
     pub seed: u64,
     /// Rerun every stage.
     pub force: bool,
     /// Where the stage tools are (the folder of this executable).
     pub tools: PathBuf,
+}
+
+/// A models folder: `PRESET/SKILL/` run folders listed in its `SHA256SUMS`.
+#[derive(Clone, Debug)]
+pub struct Shipped {
+    pub dir: PathBuf,
+    pub preset: String,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -357,6 +367,30 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             ));
         }
     }
+    // The shipped skills fill in the rest, their digests checked first (a
+    // truncated or replaced file stops the run here, named).
+    let mut shipped_files = Vec::new();
+    let mut shipped_skills = Vec::new();
+    if let Some(m) = &opts.shipped {
+        let listed =
+            scene::checksums::listed_runs(&m.dir, &m.preset).map_err(PipelineError::Setup)?;
+        for skill in listed {
+            if opts.policies.iter().any(|(s, _)| *s == skill) {
+                continue;
+            }
+            let files = [
+                format!("{}/{skill}/config.json", m.preset),
+                format!("{}/{skill}/model.bpk", m.preset),
+            ];
+            let names: Vec<&str> = files.iter().map(String::as_str).collect();
+            shipped_files
+                .extend(scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?);
+            shipped_skills.push(skill);
+        }
+        if !shipped_skills.is_empty() {
+            shipped_files.push(m.dir.join(scene::checksums::MANIFEST));
+        }
+    }
     let mut needed = vec![
         "scan2scene",
         "mklandmarks",
@@ -531,7 +565,12 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
 
         // 6. Evaluation: the classical agents, the RL ones whose policies
         // are given.
-        let given: Vec<&str> = opts.policies.iter().map(|(s, _)| s.as_str()).collect();
+        let given: Vec<&str> = opts
+            .policies
+            .iter()
+            .map(|(s, _)| s.as_str())
+            .chain(shipped_skills.iter().map(String::as_str))
+            .collect();
         let agents = agents::registry::REGISTRY
             .iter()
             .filter(|a| a.policies.iter().all(|n| given.contains(n)))
@@ -575,6 +614,10 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             args.extend([os("--policy"), spec]);
             inputs.extend([run.join("model.bpk"), run.join("config.json")]);
         }
+        if let (Some(m), false) = (&opts.shipped, shipped_skills.is_empty()) {
+            args.extend([os("--models"), m.dir.clone().into()]);
+            inputs.extend(shipped_files.iter().cloned());
+        }
         r.run(Stage {
             name: "eval".into(),
             tool: "hlpo",
@@ -589,7 +632,19 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     }
 
     // 7. The report folder.
-    let results = write_report(opts, &r.reports, &scene, &stats, &eval, &episodes, &skipped)?;
+    // Every trained skill's run folder, for its training curves.
+    let trained: Vec<(String, PathBuf)> = opts
+        .policies
+        .iter()
+        .cloned()
+        .chain(shipped_skills.iter().filter_map(|skill| {
+            let m = opts.shipped.as_ref()?;
+            Some((skill.clone(), m.dir.join(&m.preset).join(skill)))
+        }))
+        .collect();
+    let results = write_report(
+        opts, &trained, &r.reports, &scene, &stats, &eval, &episodes, &skipped,
+    )?;
     Ok(Report {
         out: out.clone(),
         stages: r.reports,
@@ -629,8 +684,10 @@ fn copy_into(from: &Path, dir: &Path, name: &str) -> Result<Option<String>, Pipe
     Ok(Some(name.to_string()))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_report(
     opts: &Options,
+    trained: &[(String, PathBuf)],
     stages: &[StageReport],
     scene: &Path,
     stats: &Path,
@@ -673,7 +730,7 @@ fn write_report(
             figures.push((format!("figures/{n}"), what));
         }
     }
-    for (skill, run) in &opts.policies {
+    for (skill, run) in trained {
         let name = format!("training_{skill}.png");
         if let Some(n) = copy_into(&run.join("curves.png"), &figures_dir, &name)? {
             figures.push((format!("figures/{n}"), "training curves"));
@@ -827,6 +884,7 @@ mod tests {
             eval_episodes: 1,
             record_episodes: 0,
             policies: vec![],
+            shipped: None,
             seed: 0,
             force: false,
             tools: tools.path().to_owned(),

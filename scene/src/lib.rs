@@ -3,6 +3,7 @@
 //! types; none of them does I/O on scanner formats (that is `ingest`).
 
 pub mod bad_inputs;
+pub mod checksums;
 pub mod draw;
 pub mod folder;
 pub mod font;
