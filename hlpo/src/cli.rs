@@ -544,7 +544,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 k.parse().map_err(|e: String| anyhow::anyhow!(e))?;
             let loaded = hlpo_rl::policy::LoadedPolicy::load_shipped(&models, preset, skill)
                 .map_err(|e| anyhow::anyhow!("the shipped {k} skill: {e}"))?;
-            let bytes = std::fs::read(models.join(format!("{preset}/{k}/model.bpk")))?;
+            let model = models.join(format!("{preset}/{k}/model.bpk"));
+            let bytes = std::fs::read(&model)
+                .with_context(|| format!("{}: cannot read", model.display()))?;
             weights.insert(
                 k.to_string(),
                 (
