@@ -53,12 +53,18 @@ impl LoadedPolicy {
     /// A skill shipped in a models folder (`models/PRESET/SKILL/` with
     /// `config.json` and `model.bpk`, both listed in `models/SHA256SUMS`):
     /// the digests are checked before it loads, and a run of another
-    /// preset or skill in that place is refused, naming the file.
-    pub fn load_shipped(models: &Path, preset: &str, skill: Skill) -> Result<LoadedPolicy, String> {
+    /// preset or skill in that place is refused, naming the file. Returns
+    /// the policy and its `model.bpk`'s SHA-256.
+    pub fn load_shipped(
+        models: &Path,
+        preset: &str,
+        skill: Skill,
+    ) -> Result<(LoadedPolicy, String), String> {
         let rel = format!("{preset}/{}", skill.name());
         let files = [format!("{rel}/config.json"), format!("{rel}/model.bpk")];
         let names: Vec<&str> = files.iter().map(String::as_str).collect();
-        scene::checksums::verify(models, &names)?;
+        let mut checked = scene::checksums::verify(models, &names)?;
+        let (_, model_sha256) = checked.pop().expect("model.bpk was checked last");
         let run = models.join(&rel);
         let loaded = LoadedPolicy::load(&run)?;
         if loaded.preset.name != preset || loaded.skill() != skill {
@@ -70,7 +76,7 @@ impl LoadedPolicy {
                 skill.name()
             ));
         }
-        Ok(loaded)
+        Ok((loaded, model_sha256))
     }
 
     pub fn skill(&self) -> Skill {

@@ -542,17 +542,16 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             }
             let skill: hlpo_rl::presets::Skill =
                 k.parse().map_err(|e: String| anyhow::anyhow!(e))?;
-            let loaded = hlpo_rl::policy::LoadedPolicy::load_shipped(&models, preset, skill)
-                .map_err(|e| anyhow::anyhow!("the shipped {k} skill: {e}"))?;
-            let model = models.join(format!("{preset}/{k}/model.bpk"));
-            let bytes = std::fs::read(&model)
-                .with_context(|| format!("{}: cannot read", model.display()))?;
+            // The digest `load_shipped` checked is the weights table's.
+            let (loaded, model_sha256) =
+                hlpo_rl::policy::LoadedPolicy::load_shipped(&models, preset, skill)
+                    .map_err(|e| anyhow::anyhow!("the shipped {k} skill: {e}"))?;
             weights.insert(
                 k.to_string(),
                 (
                     preset.to_string(),
                     format!("shipped models/{preset}/{k}"),
-                    scene::checksums::sha256_hex(&bytes),
+                    model_sha256,
                 ),
             );
             ctx.policies.insert(

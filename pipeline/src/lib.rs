@@ -383,8 +383,8 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
                 format!("{}/{skill}/model.bpk", m.preset),
             ];
             let names: Vec<&str> = files.iter().map(String::as_str).collect();
-            shipped_files
-                .extend(scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?);
+            let checked = scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?;
+            shipped_files.extend(checked.into_iter().map(|(path, _)| path));
             shipped_skills.push(skill);
         }
         if !shipped_skills.is_empty() {

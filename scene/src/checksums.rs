@@ -59,9 +59,9 @@ pub fn parse(text: &str) -> Result<BTreeMap<String, String>, String> {
 }
 
 /// Checks that `dir/MANIFEST` lists each of `files` and that each file's
-/// bytes have the recorded digest; returns their paths. Every error names
-/// the file that is missing, unlisted, or not what was shipped.
-pub fn verify(dir: &Path, files: &[&str]) -> Result<Vec<PathBuf>, String> {
+/// bytes have the recorded digest; returns their paths and digests. Every
+/// error names the file that is missing, unlisted, or not what was shipped.
+pub fn verify(dir: &Path, files: &[&str]) -> Result<Vec<(PathBuf, String)>, String> {
     let manifest_path = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&manifest_path)
         .map_err(|e| format!("{}: {e}", manifest_path.display()))?;
@@ -82,7 +82,7 @@ pub fn verify(dir: &Path, files: &[&str]) -> Result<Vec<PathBuf>, String> {
                 manifest_path.display()
             ));
         }
-        out.push(path);
+        out.push((path, got));
     }
     Ok(out)
 }
