@@ -3,7 +3,10 @@
 //! many seeds (types from a statistic over other seeds) and, given a scene
 //! folder built by `scan2scene` with its truth folder, on the real pipeline.
 //!
-//! `cargo run --release -p landmarks --example landmarks_quality -- [SCENE TRUTH]`
+//! `--stats room_stats.json` types rooms with that statistic instead (e.g.
+//! the pipeline's default, built from no virtual building).
+//!
+//! `cargo run --release -p landmarks --example landmarks_quality -- [--stats FILE] [SCENE TRUTH]`
 
 use landmarks::auto::{self, AutoParams};
 use landmarks::body::Body;
@@ -24,12 +27,30 @@ fn report(name: &str, q: &Quality) {
 }
 
 fn main() {
-    let stats = common::truth_stats(1000..1060);
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let stats = match args.iter().position(|a| a == "--stats") {
+        Some(k) if k + 1 < args.len() => {
+            let file = args.remove(k + 1);
+            args.remove(k);
+            let bytes = std::fs::read(&file).unwrap_or_else(|e| panic!("{file}: {e}"));
+            RoomStats::parse(&bytes).unwrap_or_else(|e| panic!("{file}: {e}"))
+        }
+        Some(_) => panic!("--stats needs a file"),
+        None => common::truth_stats(1000..1060),
+    };
     let mut total = (0.0, 0.0, 0usize, 0usize, 0usize, 0usize);
     let seeds: Vec<u64> = (1..=24).collect();
+    // (truth type, typed as) of every mistyped room, over all seeds.
+    let mut confusions: std::collections::BTreeMap<(String, String), usize> = Default::default();
     for &seed in &seeds {
         let (q, _) = common::truth_quality(seed, 6 + (seed as usize % 5), &stats);
         report(&format!("seed {seed}"), &q);
+        for m in &q.matches {
+            let typed = m.room_type.clone().unwrap_or_else(|| "(no segment)".into());
+            if typed != m.truth_type {
+                *confusions.entry((m.truth_type.clone(), typed)).or_default() += 1;
+            }
+        }
         total.0 += q.precision;
         total.1 += q.recall;
         total.2 += q.centres_within_half_metre;
@@ -48,7 +69,9 @@ fn main() {
         total.3,
         total.4
     );
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    for ((truth, typed), n) in &confusions {
+        println!("  mistyped: {n} × {truth} as {typed}");
+    }
     if let [scene, truth] = args.as_slice() {
         let auto::SceneInputs { mesh, objects, .. } =
             auto::read_inputs(Path::new(scene), None).unwrap();
@@ -69,5 +92,4 @@ fn main() {
             println!("  {m:?}");
         }
     }
-    let _: Option<RoomStats> = None;
 }

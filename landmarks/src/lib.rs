@@ -7,6 +7,8 @@ pub mod file;
 pub mod fmm;
 pub mod import;
 pub mod nav;
+pub mod object_edit;
+pub mod propose;
 pub mod quality;
 pub mod render;
 pub mod rooms;

@@ -206,12 +206,42 @@ pub fn level_for(
 
 /// Column record: a piece of one triangle inside one cell's column.
 #[derive(Clone, Copy)]
-struct Piece {
-    cell: u32,
-    lo: f32,
-    hi: f32,
+pub(crate) struct Piece {
+    pub(crate) cell: u32,
+    pub(crate) lo: f32,
+    pub(crate) hi: f32,
     /// Walkable surface height at the cell (NaN: not walkable).
     walk: f32,
+}
+
+/// The mesh's surface per cell of `grid`: every triangle's piece over each
+/// cell it covers (height span), sorted by cell; `starts[i]..starts[i + 1]`
+/// index cell `i`'s pieces. What `build` computes, for later readers of the
+/// same grid (object proposals).
+pub(crate) fn surface_columns(mesh: &Mesh, grid: &NavGrid) -> (Vec<usize>, Vec<Piece>) {
+    let (origin, cell, width, height) = (grid.origin, grid.cell, grid.width, grid.height);
+    let mut pieces: Vec<Piece> = mesh
+        .triangles
+        .par_chunks(4096)
+        .flat_map_iter(|chunk| {
+            let mut out = Vec::new();
+            for t in chunk {
+                let tri = t.map(|i| mesh.positions[i as usize].map(f64::from));
+                // Nothing is walkable (cos > 1): only the spans are read.
+                triangle_pieces(tri, origin, cell, width, height, 2.0, &mut out);
+            }
+            out
+        })
+        .collect();
+    pieces.par_sort_unstable_by_key(|p| (p.cell, p.lo.to_bits(), p.hi.to_bits()));
+    let mut starts = vec![0usize; width * height + 1];
+    for p in &pieces {
+        starts[p.cell as usize + 1] += 1;
+    }
+    for i in 0..width * height {
+        starts[i + 1] += starts[i];
+    }
+    (starts, pieces)
 }
 
 /// Clip a polygon (x, z, y) to the half plane `coord[axis] * sign <= bound * sign`.

@@ -6,5 +6,5 @@ fn bad_inputs_corpus() {
     let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
     let ran =
         scene::bad_inputs::run_corpus(&corpus, "mklandmarks", env!("CARGO_BIN_EXE_mklandmarks"));
-    assert_eq!(ran, 14, "cases of tests/bad_inputs/mklandmarks");
+    assert_eq!(ran, 19, "cases of tests/bad_inputs/mklandmarks");
 }

@@ -33,6 +33,12 @@ const HOUSES: &[(&str, &[u8])] = &[
     ("train_4", include_bytes!("../houses/train_4.json")),
 ];
 
+/// BEHAVIOR-1K's room/object lists (MIT, see `stats/data/behavior/LICENSE`):
+/// 368 typed rooms of 51 scenes counted with the houses (issue 24), mapped
+/// by `roomstats --behavior`.
+const BEHAVIOR_ROOMS: &[u8] =
+    include_bytes!("../../stats/data/behavior/combined_room_object_list.json");
+
 #[derive(Clone, Debug)]
 pub struct Options {
     /// Scan or mesh exports; empty: the embedded sample (`virtualscan
@@ -486,14 +492,21 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
                 })?;
                 folders.push(folder);
             }
+            let behavior = out.join("stats/behavior/combined_room_object_list.json");
+            std::fs::create_dir_all(behavior.parent().expect("a file in a folder"))
+                .map_err(|e| file_err(&behavior, e))?;
+            write_if_changed(&behavior, BEHAVIOR_ROOMS)?;
             let json = out.join("stats/room_stats.json");
             let mut args: Vec<OsString> = folders.iter().map(|f| f.into()).collect();
+            args.extend([os("--behavior"), behavior.clone().into()]);
             args.extend([os("--out"), json.clone().into(), os("--json")]);
+            let mut inputs = folders;
+            inputs.push(behavior);
             r.run(Stage {
                 name: "roomstats".into(),
                 tool: "roomstats",
                 args,
-                inputs: folders,
+                inputs,
                 outputs: vec![
                     json.clone(),
                     json.with_extension("png"),

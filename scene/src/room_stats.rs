@@ -50,6 +50,10 @@ pub struct RoomStatsFile {
     pub unknown_counts: Vec<f64>,
     /// Instances of categories outside the statistic's, by name.
     pub other_categories: std::collections::BTreeMap<String, usize>,
+    /// Rooms of room lists (BEHAVIOR-1K) whose type maps to no region, by
+    /// their own type name.
+    #[serde(default)]
+    pub unmapped_room_types: std::collections::BTreeMap<String, usize>,
 }
 
 #[derive(Debug, thiserror::Error)]

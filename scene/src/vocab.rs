@@ -27,6 +27,70 @@ pub const OBJECTNAV_CATEGORIES: [(&str, u32); 21] = [
     ("clothes", 38),
 ];
 
+/// Matterport3D's 42 mpcat40 classes, by index (`mpcat40.tsv`).
+pub const MPCAT40: [&str; 42] = [
+    "void",
+    "wall",
+    "floor",
+    "chair",
+    "door",
+    "table",
+    "picture",
+    "cabinet",
+    "cushion",
+    "window",
+    "sofa",
+    "bed",
+    "curtain",
+    "chest_of_drawers",
+    "plant",
+    "sink",
+    "stairs",
+    "ceiling",
+    "toilet",
+    "stool",
+    "towel",
+    "mirror",
+    "tv_monitor",
+    "shower",
+    "column",
+    "bathtub",
+    "counter",
+    "fireplace",
+    "lighting",
+    "beam",
+    "railing",
+    "shelving",
+    "blinds",
+    "gym_equipment",
+    "seating",
+    "board_panel",
+    "furniture",
+    "appliances",
+    "clothes",
+    "objects",
+    "misc",
+    "unlabeled",
+];
+
+/// The mpcat40 classes an annotated object may be: all but the room's own
+/// surfaces (wall, floor, ceiling) and the no-labels (void, unlabeled).
+pub fn mpcat40_objects() -> impl Iterator<Item = &'static str> {
+    MPCAT40
+        .iter()
+        .copied()
+        .filter(|c| !matches!(*c, "void" | "wall" | "floor" | "ceiling" | "unlabeled"))
+}
+
+pub fn mpcat40_index(name: &str) -> Option<u32> {
+    MPCAT40.iter().position(|c| *c == name).map(|i| i as u32)
+}
+
+/// The position of `name` among the 21 ObjectNav categories.
+pub fn objectnav_index(name: &str) -> Option<usize> {
+    OBJECTNAV_CATEGORIES.iter().position(|(c, _)| *c == name)
+}
+
 /// Matterport3D region codes (ASCII `.house` 1.1, `R` lines) and names.
 pub const HOUSE_CODES: &[(char, &str)] = &[
     ('a', "bathroom"),
@@ -105,6 +169,14 @@ pub fn normalise(name: &str) -> Option<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn objectnav_indices_are_mpcat40s() {
+        for (c, k) in OBJECTNAV_CATEGORIES {
+            assert_eq!(mpcat40_index(c), Some(k), "{c}");
+        }
+        assert_eq!(mpcat40_objects().count(), 37);
+    }
 
     #[test]
     fn names_and_codes() {

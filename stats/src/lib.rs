@@ -11,6 +11,11 @@
 //! Vocabulary: the 21 ObjectNav categories and Matterport3D's region types
 //! (all of them, so files from different scene sets line up). Rooms typed
 //! `unknown` and objects outside the 21 categories are counted apart.
+//!
+//! Besides scene folders, room lists without geometry count too: BEHAVIOR-1K's
+//! (`behavior`), mapped onto the same vocabulary.
+
+pub mod behavior;
 
 use landmarks::file::Landmarks;
 use scene::folder::SceneFolder;
@@ -23,8 +28,10 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StatsError {
-    #[error("no scene folders given")]
+    #[error("no scene folders and no room lists given")]
     NoScenes,
+    #[error(transparent)]
+    Behavior(#[from] behavior::BehaviorError),
     #[error("{path}: {message}")]
     Scene { path: PathBuf, message: String },
     #[error("alpha must be a finite number ≥ 0, got {0}")]
@@ -50,6 +57,10 @@ pub struct Collected {
     pub unknown_rooms: usize,
     /// Instances of categories outside the 21, by name.
     pub other_categories: BTreeMap<String, usize>,
+    /// Rooms of room lists whose type maps to no region, by their type.
+    pub unmapped_room_types: BTreeMap<String, usize>,
+    /// One per scene folder, then one per room list (its rooms over all
+    /// its scenes).
     pub per_scene: Vec<SceneSummary>,
 }
 
@@ -123,8 +134,13 @@ fn scene_rooms(
     Ok(out)
 }
 
-pub fn collect(scenes: &[PathBuf], alpha: f64) -> Result<Collected, StatsError> {
-    if scenes.is_empty() {
+/// The statistic over scene folders and BEHAVIOR room lists together.
+pub fn collect(
+    scenes: &[PathBuf],
+    behavior_lists: &[PathBuf],
+    alpha: f64,
+) -> Result<Collected, StatsError> {
+    if scenes.is_empty() && behavior_lists.is_empty() {
         return Err(StatsError::NoScenes);
     }
     if !(alpha.is_finite() && alpha >= 0.0) {
@@ -140,6 +156,28 @@ pub fn collect(scenes: &[PathBuf], alpha: f64) -> Result<Collected, StatsError> 
             ..Default::default()
         };
         rooms.extend(scene_rooms(folder, &cats, &mut s, &mut other)?);
+        per_scene.push(s);
+    }
+    let mut scene_count = scenes.len();
+    let mut unmapped_room_types = BTreeMap::new();
+    for path in behavior_lists {
+        let list = behavior::read(path)?;
+        scene_count += list.scenes;
+        let mut s = SceneSummary {
+            scene: path.display().to_string(),
+            rooms: list.rooms.len(),
+            other_objects: list.other_objects.values().sum(),
+            objects_counted: list.rooms.iter().map(|(_, c)| c.len()).sum(),
+            ..Default::default()
+        };
+        for (kind, n) in list.unmapped_rooms {
+            *unmapped_room_types.entry(kind).or_default() += n;
+            s.unknown_rooms += n;
+        }
+        for (cat, n) in list.other_objects {
+            *other.entry(cat).or_default() += n;
+        }
+        rooms.extend(list.rooms);
         per_scene.push(s);
     }
     let mut unknown_counts = vec![0.0; cats.len()];
@@ -163,7 +201,7 @@ pub fn collect(scenes: &[PathBuf], alpha: f64) -> Result<Collected, StatsError> 
             .iter()
             .filter(|(t, _)| t != vocab::UNKNOWN)
             .map(|(t, c)| (t.as_str(), c.iter().map(String::as_str).collect())),
-        scenes.len(),
+        scene_count,
         alpha,
     );
     Ok(Collected {
@@ -171,6 +209,7 @@ pub fn collect(scenes: &[PathBuf], alpha: f64) -> Result<Collected, StatsError> 
         unknown_counts,
         unknown_rooms,
         other_categories: other,
+        unmapped_room_types,
         per_scene,
     })
 }
@@ -208,6 +247,7 @@ pub fn to_json(c: &Collected) -> serde_json::Value {
         unknown_rooms: c.unknown_rooms,
         unknown_counts: c.unknown_counts.clone(),
         other_categories: c.other_categories.clone(),
+        unmapped_room_types: c.unmapped_room_types.clone(),
     };
     serde_json::to_value(&file).expect("plain data")
 }

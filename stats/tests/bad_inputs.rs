@@ -5,5 +5,5 @@
 fn bad_inputs_corpus() {
     let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
     let ran = scene::bad_inputs::run_corpus(&corpus, "roomstats", env!("CARGO_BIN_EXE_roomstats"));
-    assert_eq!(ran, 5, "cases of tests/bad_inputs/roomstats");
+    assert_eq!(ran, 6, "cases of tests/bad_inputs/roomstats");
 }

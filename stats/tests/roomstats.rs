@@ -79,7 +79,7 @@ fn two_scenes(dir: &Path) -> Vec<PathBuf> {
 #[test]
 fn counts_and_probabilities_by_hand() {
     let dir = tempfile::tempdir().unwrap();
-    let c = stats::collect(&two_scenes(dir.path()), 1.0).unwrap();
+    let c = stats::collect(&two_scenes(dir.path()), &[], 1.0).unwrap();
     let s = &c.stats;
     let t = |name: &str| s.room_types.iter().position(|x| x == name).unwrap();
     let k = |name: &str| s.categories.iter().position(|x| x == name).unwrap();
@@ -105,7 +105,7 @@ fn counts_and_probabilities_by_hand() {
     assert_eq!(c.other_categories.get("oven"), Some(&1));
     assert_eq!(c.per_scene[1].missing_objects, 1);
     // α = 0: plain frequencies.
-    let c0 = stats::collect(&two_scenes(dir.path()), 0.0).unwrap();
+    let c0 = stats::collect(&two_scenes(dir.path()), &[], 0.0).unwrap();
     assert!((c0.stats.p_category_given_room[t("bathroom")][k("sink")] - 0.5).abs() < 1e-12);
 }
 
@@ -130,7 +130,7 @@ fn ai2thor_houses_match_an_independent_count() {
         l.write(&out.join("landmarks.json")).unwrap();
         scenes.push(out);
     }
-    let c = stats::collect(&scenes, 1.0).unwrap();
+    let c = stats::collect(&scenes, &[], 1.0).unwrap();
     let s = &c.stats;
     let n = |t: &str, k: &str| {
         s.counts[s.room_types.iter().position(|x| x == t).unwrap()]
@@ -161,6 +161,42 @@ fn ai2thor_houses_match_an_independent_count() {
         (4.0, 4.0, 5.0, 5.0)
     );
     assert_eq!(s.scenes, 5);
+}
+
+#[test]
+fn behavior_lists_match_an_independent_count() {
+    let list =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/behavior/combined_room_object_list.json");
+    let c = stats::collect(&[], &[list], 1.0).unwrap();
+    let s = &c.stats;
+    let t = |x: &str| s.room_types.iter().position(|y| y == x).unwrap();
+    let n = |x: &str, k: &str| s.counts[t(x)][s.categories.iter().position(|y| y == k).unwrap()];
+    // Python's json over the same file, with the rules as docs/roomstats.md
+    // states them: 374 rooms of 51 scenes, 6 of them `empty_room`.
+    assert_eq!(s.scenes, 51);
+    assert_eq!(s.rooms.iter().sum::<f64>(), 368.0);
+    assert_eq!(c.unmapped_room_types.get("empty_room"), Some(&6));
+    assert_eq!(s.rooms[t("bathroom")], 57.0);
+    assert_eq!(s.rooms[t("toilet")], 0.0);
+    assert_eq!(s.rooms[t("laundry room")], 8.0);
+    assert_eq!(s.rooms[t("utility room")], 34.0);
+    assert_eq!(
+        s.rooms[t("bedroom")],
+        34.0,
+        "26 bedrooms and 8 children's rooms"
+    );
+    assert_eq!(n("bathroom", "sink"), 115.0);
+    assert_eq!(n("bathroom", "toilet"), 213.0, "145 toilets and 68 urinals");
+    assert_eq!(
+        n("bathroom", "shower"),
+        26.0,
+        "stalls around toilets are no showers"
+    );
+    assert_eq!(n("living room", "chair"), 42.0);
+    assert_eq!(n("living room", "cushion"), 28.0);
+    assert_eq!(n("dining room", "chair"), 282.0);
+    assert_eq!(n("laundry room", "sink"), 6.0);
+    assert_eq!(c.other_categories.get("apple"), Some(&1742));
 }
 
 #[test]

@@ -7,6 +7,7 @@ use landmarks::auto::{self, BodyChoice};
 use landmarks::body::{Body, BodyArgs};
 use landmarks::file::{Landmarks, FILE_NAME};
 use landmarks::import;
+use landmarks::object_edit::ObjectEdit;
 use scene::room_stats::RoomStats;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -107,6 +108,11 @@ enum Command {
         #[command(flatten)]
         agent: BodyArgs,
     },
+    /// Objects of the scene folder (objects.json): proposals from the mesh.
+    Object {
+        #[command(subcommand)]
+        command: ObjectCommand,
+    },
     /// Rooms and objects from a Matterport3D ASCII .house file (1.1).
     ImportHouse {
         file: PathBuf,
@@ -120,6 +126,67 @@ enum Command {
         file: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum ObjectCommand {
+    /// The things standing in the rooms (not walls, floor or ceiling) as
+    /// oriented boxes of category `unknown`, written into objects.json as
+    /// candidates for a person to label; objects already placed or labelled
+    /// stay, and a rerun replaces only unlabelled proposals.
+    Propose {
+        scene: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Add an object: a box at x,y,z (its centre, scene frame) of sizes
+    /// sx,sy,sz (metres; sy is the height), turned --yaw degrees about +y.
+    Add {
+        scene: PathBuf,
+        /// One of the 21 ObjectNav categories or another mpcat40 class.
+        #[arg(long)]
+        category: String,
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        center: [f64; 3],
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        size: [f64; 3],
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        yaw: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Label an object (a proposal, say), or resize or turn its box.
+    Set {
+        scene: PathBuf,
+        #[arg(long)]
+        id: u32,
+        #[arg(long)]
+        category: Option<String>,
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        size: Option<[f64; 3]>,
+        #[arg(long, allow_hyphen_values = true)]
+        yaw: Option<f64>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Move an object's centre to x,y,z.
+    Move {
+        scene: PathBuf,
+        #[arg(long)]
+        id: u32,
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        to: [f64; 3],
+        #[arg(long)]
+        json: bool,
+    },
+    /// Remove an object.
+    Remove {
+        scene: PathBuf,
+        #[arg(long)]
+        id: u32,
         #[arg(long)]
         json: bool,
     },
@@ -246,6 +313,77 @@ fn run(cli: Cli) -> Result<()> {
             bind,
             agent,
         } => serve_command(&scene, port, bind, &agent),
+        Command::Object {
+            command:
+                ObjectCommand::Add {
+                    scene,
+                    category,
+                    center,
+                    size,
+                    yaw,
+                    json,
+                },
+        } => object_edit(
+            &scene,
+            json,
+            ObjectEdit::Add {
+                category,
+                center,
+                size,
+                yaw_deg: yaw,
+            },
+        ),
+        Command::Object {
+            command:
+                ObjectCommand::Set {
+                    scene,
+                    id,
+                    category,
+                    size,
+                    yaw,
+                    json,
+                },
+        } => object_edit(
+            &scene,
+            json,
+            ObjectEdit::Set {
+                id,
+                category,
+                size,
+                yaw_deg: yaw,
+            },
+        ),
+        Command::Object {
+            command:
+                ObjectCommand::Move {
+                    scene,
+                    id,
+                    to,
+                    json,
+                },
+        } => object_edit(&scene, json, ObjectEdit::Move { id, to }),
+        Command::Object {
+            command: ObjectCommand::Remove { scene, id, json },
+        } => object_edit(&scene, json, ObjectEdit::Remove { id }),
+        Command::Object {
+            command: ObjectCommand::Propose { scene, json },
+        } => {
+            let done = landmarks::propose::propose_folder(&scene, &Default::default())?;
+            print(
+                json,
+                serde_json::to_value(&done)?,
+                format!(
+                    "{} proposals (ids {}…) written to {}; {} objects kept, {} earlier proposals replaced, {} proposals left out as kept objects",
+                    done.proposed,
+                    done.first_id,
+                    done.objects_path.display(),
+                    done.kept,
+                    done.replaced,
+                    done.covered
+                ),
+            );
+            Ok(())
+        }
         Command::ImportHouse { file, out, json } => {
             let imported = import::house::read(&file)?;
             write_import(&out, imported, json)
@@ -255,6 +393,23 @@ fn run(cli: Cli) -> Result<()> {
             write_import(&out, imported, json)
         }
     }
+}
+
+fn object_edit(scene: &Path, json: bool, edit: ObjectEdit) -> Result<()> {
+    let id = landmarks::object_edit::edit_folder(scene, &edit)?;
+    let what = match edit {
+        ObjectEdit::Add { .. } => "added",
+        ObjectEdit::Set { .. } => "set",
+        ObjectEdit::Move { .. } => "moved",
+        ObjectEdit::Remove { .. } => "removed",
+    };
+    let path = scene.join(scene::folder::OBJECTS);
+    print(
+        json,
+        json!({"id": id, "edit": what, "objects": path}),
+        format!("{what} object {id} in {}", path.display()),
+    );
+    Ok(())
 }
 
 fn landmarks_path(scene: &Path) -> PathBuf {

@@ -14,8 +14,13 @@ use std::process::ExitCode;
 )]
 struct Cli {
     /// Scene folders, each with landmarks.json and objects.json.
-    #[arg(required = true)]
+    #[arg(required_unless_present = "behavior")]
     scenes: Vec<PathBuf>,
+    /// BEHAVIOR-1K room/object lists (`combined_room_object_list.json` of
+    /// the bddl package) counted with the scenes, mapped onto the same
+    /// vocabulary (docs/roomstats.md has the tables). Repeatable.
+    #[arg(long, value_name = "FILE")]
+    behavior: Vec<PathBuf>,
     /// room_stats.json to write (the .png and .csv go beside it).
     #[arg(long)]
     out: PathBuf,
@@ -40,12 +45,12 @@ fn run(cli: Cli) -> Result<()> {
     if cli.out.extension().and_then(|e| e.to_str()) != Some("json") {
         bail!("{}: --out must name a .json file", cli.out.display());
     }
-    let collected = stats::collect(&cli.scenes, cli.alpha)?;
+    let collected = stats::collect(&cli.scenes, &cli.behavior, cli.alpha)?;
     let counted: usize = collected.per_scene.iter().map(|s| s.objects_counted).sum();
     if counted == 0 {
         bail!(
-            "no objects of the 21 ObjectNav categories in any typed room of {} scene(s): an empty statistic is no statistic",
-            cli.scenes.len()
+            "no objects of the 21 ObjectNav categories in any typed room of {} input(s): an empty statistic is no statistic",
+            cli.scenes.len() + cli.behavior.len()
         );
     }
     for s in &collected.per_scene {
@@ -55,6 +60,12 @@ fn run(cli: Cli) -> Result<()> {
                 s.scene, s.missing_objects
             );
         }
+    }
+    let unmapped: usize = collected.unmapped_room_types.values().sum();
+    if unmapped > 0 {
+        eprintln!(
+            "note: {unmapped} rooms of the room lists have a type no region maps to and are counted apart (`unmapped_room_types`)"
+        );
     }
     if collected.unknown_rooms > 0 {
         eprintln!(
@@ -76,12 +87,13 @@ fn run(cli: Cli) -> Result<()> {
             "out": cli.out, "png": png, "csv": csv, "scenes": collected.per_scene,
             "rooms": rooms, "objects_counted": counted, "unknown_rooms": collected.unknown_rooms,
             "other_categories": collected.other_categories,
+            "unmapped_room_types": collected.unmapped_room_types,
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "{} scenes, {rooms} rooms, {counted} objects → {}, {}, {}",
-            cli.scenes.len(),
+            "{} inputs, {rooms} rooms, {counted} objects → {}, {}, {}",
+            cli.scenes.len() + cli.behavior.len(),
             cli.out.display(),
             png.display(),
             csv.display()

@@ -1,0 +1,274 @@
+//! Hand edits of a scene folder's `objects.json` (`mklandmarks object add |
+//! set | move | remove`): each edit reads the file under the folder lock
+//! (which the annotation server and the room edits take too), changes one
+//! object, checks the whole file with `scene::objects`' rules and writes it
+//! in one atomic rename; on any error nothing is written. Other keys of the
+//! file and of every object are kept as they were.
+
+use crate::file::Landmarks;
+use scene::vocab;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// `source` of an object a person placed or labelled.
+pub const ANNOTATED: &str = "annotated";
+
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct EditError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+/// One edit.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObjectEdit {
+    /// A new box (centre and full sizes in the scene frame, Y-up; a turn
+    /// about +y in degrees).
+    Add {
+        category: String,
+        center: [f64; 3],
+        size: [f64; 3],
+        yaw_deg: f64,
+    },
+    /// Label and/or resize or turn an object.
+    Set {
+        id: u32,
+        category: Option<String>,
+        size: Option<[f64; 3]>,
+        yaw_deg: Option<f64>,
+    },
+    Move {
+        id: u32,
+        to: [f64; 3],
+    },
+    Remove {
+        id: u32,
+    },
+}
+
+/// The category names an object may take: the 21 ObjectNav categories, then
+/// the other mpcat40 object classes.
+pub fn categories() -> impl Iterator<Item = &'static str> {
+    vocab::OBJECTNAV_CATEGORIES
+        .iter()
+        .map(|(c, _)| *c)
+        .chain(vocab::mpcat40_objects().filter(|c| vocab::objectnav_index(c).is_none()))
+}
+
+fn check_category(name: &str) -> Result<(String, Option<u32>), String> {
+    let n = name.trim().to_lowercase().replace([' ', '-'], "_");
+    if categories().any(|c| c == n) {
+        return Ok((n.clone(), vocab::mpcat40_index(&n)));
+    }
+    Err(format!(
+        "unknown category `{name}`; known: {}",
+        categories().collect::<Vec<_>>().join(", ")
+    ))
+}
+
+fn check_size(size: [f64; 3]) -> Result<[f64; 3], String> {
+    if size
+        .iter()
+        .all(|s| s.is_finite() && *s > 0.0 && *s <= 100.0)
+    {
+        Ok(size.map(|s| s / 2.0))
+    } else {
+        Err(format!(
+            "box size {size:?} m: every side must be a finite number above 0 and at most 100 m"
+        ))
+    }
+}
+
+fn rotation_of(yaw_deg: f64) -> Result<[f64; 4], String> {
+    if !yaw_deg.is_finite() {
+        return Err(format!("yaw {yaw_deg}°: not a finite number"));
+    }
+    let h = yaw_deg.to_radians() / 2.0;
+    // `+ 0.0`: no negative zeros in the file.
+    Ok([0.0, h.sin(), 0.0, h.cos()].map(|v| (v * 1e9).round() / 1e9 + 0.0))
+}
+
+/// The landmark room (same rules as the proposals) holding `p`, −1 if none.
+fn room_at(marks: Option<&Landmarks>, p: [f64; 3]) -> i64 {
+    marks
+        .and_then(|m| {
+            m.rooms
+                .iter()
+                .filter(|r| (p[1] - r.center[1]).abs() < 2.5)
+                .find(|r| crate::file::contains(&r.polygon, [p[0], p[2]]))
+        })
+        .map_or(-1, |r| r.id as i64)
+}
+
+/// Applies `edit` to the folder's objects.json (created by an `Add` when
+/// missing) and returns the edited object's id.
+pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
+    let path = scene.join(scene::folder::OBJECTS);
+    let err = |message: String| EditError {
+        path: path.clone(),
+        message,
+    };
+    if !scene.is_dir() {
+        return Err(EditError {
+            path: scene.to_owned(),
+            message: "not a scene folder (no such directory)".into(),
+        });
+    }
+    let _lock = scene::output::lock_folder_of(&path)
+        .map_err(|e| err(format!("cannot lock its folder: {e}")))?;
+    let mut file: Value = if path.exists() {
+        let bytes = std::fs::read(&path).map_err(|e| err(format!("cannot read: {e}")))?;
+        scene::objects::parse(&bytes).map_err(&err)?;
+        serde_json::from_slice(&bytes).map_err(|e| err(format!("not JSON: {e}")))?
+    } else if matches!(edit, ObjectEdit::Add { .. }) {
+        json!({"frame": "scene, Y-up, metres", "objects": []})
+    } else {
+        return Err(err(
+            "no objects yet; `mklandmarks object propose` or `object add` makes the file".into(),
+        ));
+    };
+    let lm_path = scene.join(crate::file::FILE_NAME);
+    let marks = if lm_path.exists() {
+        Some(Landmarks::read(&lm_path).map_err(|e| EditError {
+            path: lm_path.clone(),
+            message: e.to_string(),
+        })?)
+    } else {
+        None
+    };
+    let list = file["objects"].as_array_mut().expect("checked by parse");
+    let find = |list: &[Value], id: u32| -> Result<usize, String> {
+        list.iter().position(|o| o["id"] == id).ok_or_else(|| {
+            let mut ids: Vec<u64> = list.iter().filter_map(|o| o["id"].as_u64()).collect();
+            ids.sort_unstable();
+            format!(
+                "no object with id {id} (the file holds {} object{}{})",
+                ids.len(),
+                if ids.len() == 1 { "" } else { "s" },
+                match (ids.first(), ids.last()) {
+                    (Some(a), Some(b)) => format!(", ids {a}–{b}"),
+                    _ => String::new(),
+                }
+            )
+        })
+    };
+    let id = match edit {
+        ObjectEdit::Add {
+            category,
+            center,
+            size,
+            yaw_deg,
+        } => {
+            let (category, mpcat40) = check_category(category).map_err(&err)?;
+            let half = check_size(*size).map_err(&err)?;
+            if !center.iter().all(|c| c.is_finite()) {
+                return Err(err(format!("centre {center:?}: not finite")));
+            }
+            let rotation = rotation_of(*yaw_deg).map_err(&err)?;
+            let id = list
+                .iter()
+                .filter_map(|o| o["id"].as_u64())
+                .map(|i| i + 1)
+                .max()
+                .unwrap_or(0) as u32;
+            let mut o = json!({
+                "id": id,
+                "category": category,
+                "source": ANNOTATED,
+                "room": room_at(marks.as_ref(), *center),
+                "obb": {"center": center, "half_extents": half, "rotation_xyzw": rotation},
+            });
+            if let Some(m) = mpcat40 {
+                o["mpcat40"] = m.into();
+            }
+            list.push(o);
+            id
+        }
+        ObjectEdit::Set {
+            id,
+            category,
+            size,
+            yaw_deg,
+        } => {
+            let k = find(list, *id).map_err(&err)?;
+            if category.is_none() && size.is_none() && yaw_deg.is_none() {
+                return Err(err(format!(
+                    "object {id}: nothing to set (give --category, --size or --yaw)"
+                )));
+            }
+            let o = &mut list[k];
+            if let Some(c) = category {
+                let (c, mpcat40) = check_category(c).map_err(&err)?;
+                o["category"] = c.into();
+                match mpcat40 {
+                    Some(m) => o["mpcat40"] = m.into(),
+                    None => {
+                        if let Some(map) = o.as_object_mut() {
+                            map.remove("mpcat40");
+                        }
+                    }
+                }
+            }
+            if let Some(s) = size {
+                o["obb"]["half_extents"] = json!(check_size(*s).map_err(&err)?);
+            }
+            if let Some(y) = yaw_deg {
+                o["obb"]["rotation_xyzw"] = json!(rotation_of(*y).map_err(&err)?);
+            }
+            // A person has looked at it: a rerun of `propose` keeps it.
+            o["source"] = ANNOTATED.into();
+            *id
+        }
+        ObjectEdit::Move { id, to } => {
+            let k = find(list, *id).map_err(&err)?;
+            if !to.iter().all(|c| c.is_finite()) {
+                return Err(err(format!("centre {to:?}: not finite")));
+            }
+            list[k]["obb"]["center"] = json!(to);
+            list[k]["room"] = room_at(marks.as_ref(), *to).into();
+            list[k]["source"] = ANNOTATED.into();
+            *id
+        }
+        ObjectEdit::Remove { id } => {
+            let k = find(list, *id).map_err(&err)?;
+            list.remove(k);
+            *id
+        }
+    };
+    let text = serde_json::to_vec(&file).expect("JSON");
+    scene::objects::parse(&text).map_err(|m| err(format!("the edit would break the file: {m}")))?;
+    scene::output::write_json(&path, &file).map_err(|e| err(format!("cannot write: {e}")))?;
+    Ok(id)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vocabulary_objectnav_first_then_mpcat40() {
+        let c: Vec<&str> = categories().collect();
+        assert_eq!(&c[..3], &["chair", "table", "picture"]);
+        assert_eq!(c[20], "clothes");
+        assert!(c.contains(&"mirror") && c.contains(&"appliances"));
+        assert!(!c.contains(&"wall") && !c.contains(&"floor") && !c.contains(&"void"));
+        assert_eq!(c.len(), 37, "21 ObjectNav, then 16 more mpcat40 classes");
+        assert_eq!(
+            check_category("TV monitor").unwrap(),
+            ("tv_monitor".into(), Some(22))
+        );
+        assert_eq!(
+            check_category("mirror").unwrap(),
+            ("mirror".into(), Some(21))
+        );
+        assert!(check_category("spaceship")
+            .unwrap_err()
+            .contains("known: chair, table"));
+        assert!(check_size([1.0, 0.0, 1.0]).is_err());
+        assert!(check_size([1.0, f64::NAN, 1.0]).is_err());
+        // A quarter turn about +y.
+        let q = rotation_of(90.0).unwrap();
+        assert!((q[1] - 0.5f64.sqrt()).abs() < 1e-9 && (q[3] - 0.5f64.sqrt()).abs() < 1e-9);
+    }
+}
