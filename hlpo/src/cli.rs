@@ -355,6 +355,9 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
             started.elapsed().as_secs_f64(),
             report.report.join("summary.md").display()
         );
+        for why in &report.skipped {
+            println!("not run: {why}");
+        }
     }
     Ok(())
 }

@@ -101,6 +101,15 @@ fn room_at(marks: Option<&Landmarks>, p: [f64; 3]) -> i64 {
         .map_or(-1, |r| r.id as i64)
 }
 
+/// A proposal's first edit keeps its proposed box (`proposed_obb`): the
+/// object a person made of it still covers that spot when `propose` runs
+/// again, wherever they moved or resized it.
+fn remember_proposal(o: &mut Value) {
+    if o["source"] == crate::propose::PROPOSED && o.get(crate::propose::PROPOSED_OBB).is_none() {
+        o[crate::propose::PROPOSED_OBB] = o["obb"].clone();
+    }
+}
+
 /// Applies `edit` to the folder's objects.json (created by an `Add` when
 /// missing) and returns the edited object's id.
 pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
@@ -198,6 +207,7 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
                 )));
             }
             let o = &mut list[k];
+            remember_proposal(o);
             if let Some(c) = category {
                 let (c, mpcat40) = check_category(c).map_err(&err)?;
                 o["category"] = c.into();
@@ -225,6 +235,7 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
             if !to.iter().all(|c| c.is_finite()) {
                 return Err(err(format!("centre {to:?}: not finite")));
             }
+            remember_proposal(&mut list[k]);
             list[k]["obb"]["center"] = json!(to);
             list[k]["room"] = room_at(marks.as_ref(), *to).into();
             list[k]["source"] = ANNOTATED.into();
@@ -232,7 +243,19 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
         }
         ObjectEdit::Remove { id } => {
             let k = find(list, *id).map_err(&err)?;
-            list.remove(k);
+            let gone = list.remove(k);
+            // A proposal removed is a person's "not an object": remembered,
+            // so a rerun of `propose` does not bring it back.
+            if gone["source"] == crate::propose::PROPOSED {
+                let rejected = &mut file[crate::propose::REJECTED];
+                if !rejected.is_array() {
+                    *rejected = json!([]);
+                }
+                rejected
+                    .as_array_mut()
+                    .expect("made an array")
+                    .push(json!({"id": gone["id"], "obb": gone["obb"]}));
+            }
             *id
         }
     };

@@ -26,6 +26,11 @@ use std::path::{Path, PathBuf};
 pub const UNKNOWN_CATEGORY: &str = "unknown";
 /// `objects.json`'s `source` of a proposal.
 pub const PROPOSED: &str = "proposed";
+/// `objects.json`'s list of the proposals a person removed (`{id, obb}`):
+/// a rerun does not propose them again.
+pub const REJECTED: &str = "rejected_proposals";
+/// The box an object had as a proposal, kept by its first edit.
+pub const PROPOSED_OBB: &str = "proposed_obb";
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProposeParams {
@@ -378,11 +383,108 @@ pub fn propose(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<Propos
     out
 }
 
+/// Pixels per grid cell in `objects.png`.
+const PICTURE_SCALE: u32 = 3;
+/// The picture's name beside objects.json.
+pub const PICTURE: &str = "objects.png";
+
+/// `objects.png`: each level from above (navigable floor grey, walls dark,
+/// north up like `landmarks.png`) with every object's box outline and id —
+/// proposals orange, labelled objects blue with their category — so a
+/// person labelling from the command line knows which id is which.
+pub fn render(nav: &NavGrid, objects: &[scene::objects::SceneObject]) -> image::RgbImage {
+    use scene::{draw, font};
+    let s = PICTURE_SCALE;
+    let (w, h) = (nav.width as u32 * s, nav.height as u32 * s);
+    let caption = font::HEIGHT * 2 + 10;
+    let levels = nav.levels.len().max(1) as u32;
+    let mut img =
+        image::RgbImage::from_pixel(w, (h + caption) * levels, image::Rgb([255, 255, 255]));
+    for (k, level) in nav.levels.iter().enumerate() {
+        let top = k as u32 * (h + caption);
+        font::draw(
+            &mut img,
+            4,
+            top as i64 + 4,
+            &format!("LEVEL {} OBJECTS", level.index),
+            2,
+            [0, 0, 0],
+        );
+        let y0 = top + caption;
+        for i in 0..nav.width * nav.height {
+            let c = if level.wall[i] {
+                [70, 70, 70]
+            } else if level.navigable[i] {
+                [205, 205, 205]
+            } else {
+                continue;
+            };
+            let (cx, cz) = ((i % nav.width) as u32, (i / nav.width) as u32);
+            for sy in 0..s {
+                for sx in 0..s {
+                    img.put_pixel(cx * s + sx, y0 + cz * s + sy, image::Rgb(c));
+                }
+            }
+        }
+        // Scene (x, z) → picture pixels.
+        let px = |p: [f64; 2]| {
+            (
+                (p[0] - nav.origin[0]) / nav.cell * s as f64,
+                y0 as f64 + (p[1] - nav.origin[1]) / nav.cell * s as f64,
+            )
+        };
+        let on_level = |o: &scene::objects::SceneObject| {
+            let up = nav
+                .levels
+                .get(k + 1)
+                .map_or(f64::INFINITY, |l| l.height - 0.5);
+            o.center[1] >= level.height - 0.5 && o.center[1] < up
+        };
+        for o in objects.iter().filter(|o| on_level(o)) {
+            let Some(half) = o.half_extents else { continue };
+            let proposal = o.category == UNKNOWN_CATEGORY;
+            let colour = if proposal {
+                [230, 120, 20]
+            } else {
+                [30, 80, 200]
+            };
+            let plan = box_plan(o.center, half, &o.rotation());
+            for j in 0..plan.len() {
+                draw::plot_line(
+                    &mut img,
+                    px(plan[j]),
+                    px(plan[(j + 1) % plan.len()]),
+                    colour,
+                );
+            }
+            let text = if proposal {
+                o.id.to_string()
+            } else {
+                format!("{} {}", o.id, o.category)
+            };
+            let (cx, cy) = px([o.center[0], o.center[2]]);
+            let tw = font::text_width(&text, 1) as i64;
+            font::draw(
+                &mut img,
+                cx as i64 - tw / 2,
+                cy as i64 - 3,
+                &text,
+                1,
+                colour,
+            );
+        }
+    }
+    img
+}
+
 /// What `propose_folder` did.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct FolderOutcome {
     pub objects_path: PathBuf,
-    /// Proposals written (ids `first_id..`).
+    /// `objects.png`: the boxes and ids from above.
+    pub picture_path: PathBuf,
+    /// Proposals written: earlier ones of the same box keep their ids, new
+    /// ones are numbered from `first_id`.
     pub proposed: usize,
     pub first_id: u32,
     /// Objects kept as they were: placed, labelled or imported ones.
@@ -392,10 +494,28 @@ pub struct FolderOutcome {
     /// Proposals left out because they cover a kept object (plan IoU ≥
     /// `COVERED_IOU`).
     pub covered: usize,
+    /// Proposals left out because a person removed them before (same
+    /// overlap rule, against `rejected_proposals`).
+    pub rejected: usize,
 }
 
 /// A proposal this close to a kept object (plan IoU) is that object.
 pub const COVERED_IOU: f64 = 0.3;
+
+/// Plan outlines of `obb` entries, read with `scene::objects`' rules (an
+/// entry without a size has none).
+fn obb_plans<'a>(obbs: impl Iterator<Item = &'a Value>) -> Result<Vec<Vec<[f64; 2]>>, String> {
+    let list: Vec<Value> = obbs
+        .enumerate()
+        .map(|(k, obb)| json!({"id": k, "category": UNKNOWN_CATEGORY, "obb": obb}))
+        .collect();
+    let objects =
+        scene::objects::parse(&serde_json::to_vec(&json!({ "objects": list })).expect("JSON"))?;
+    Ok(objects
+        .iter()
+        .filter_map(|o| Some(box_plan(o.center, o.half_extents?, &o.rotation())))
+        .collect())
+}
 
 /// Whether an `objects.json` entry is an unlabelled proposal (which a
 /// rerun replaces); everything else is a person's or an importer's.
@@ -454,11 +574,37 @@ pub fn propose_folder(scene: &Path, params: &ProposeParams) -> Result<FolderOutc
     let kept_objects =
         scene::objects::parse(&serde_json::to_vec(&json!({ "objects": kept })).expect("JSON"))
             .map_err(&file_err)?;
-    let kept_plans: Vec<Vec<[f64; 2]>> = kept_objects
+    let mut kept_plans: Vec<Vec<[f64; 2]>> = kept_objects
         .iter()
         .filter_map(|o| Some(box_plan(o.center, o.half_extents?, &o.rotation())))
         .collect();
-    let first_id = kept_objects.iter().map(|o| o.id + 1).max().unwrap_or(0);
+    // Proposals a person edited still cover where they were proposed; and
+    // proposals a person removed are not made again.
+    kept_plans.extend(
+        obb_plans(kept.iter().filter_map(|o| o.get(PROPOSED_OBB)))
+            .map_err(|m| file_err(format!("`{PROPOSED_OBB}`: {m}")))?,
+    );
+    let rejected_plans = obb_plans(
+        file[REJECTED]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|x| &x["obb"]),
+    )
+    .map_err(|m| file_err(format!("`{REJECTED}`: {m}")))?;
+    // An earlier proposal of the same box keeps its id (proposals on the
+    // same mesh are the same boxes), so the ids a person is labelling by do
+    // not move under them when the chain reruns.
+    let earlier_ids: Vec<(Value, u32)> = open
+        .iter()
+        .filter_map(|o| Some((o["obb"].clone(), o["id"].as_u64()? as u32)))
+        .collect();
+    let first_id = kept_objects
+        .iter()
+        .map(|o| o.id + 1)
+        .chain(earlier_ids.iter().map(|(_, id)| id + 1))
+        .max()
+        .unwrap_or(0);
     let room_of = |p: &Proposal| -> i64 {
         marks
             .as_ref()
@@ -471,7 +617,7 @@ pub fn propose_folder(scene: &Path, params: &ProposeParams) -> Result<FolderOutc
             .map_or(-1, |r| r.id as i64)
     };
     let mut out = kept.clone();
-    let mut covered = 0;
+    let (mut covered, mut rejected, mut proposed) = (0, 0, 0);
     let mut next = first_id;
     for p in &proposals {
         let plan = p.plan();
@@ -482,35 +628,60 @@ pub fn propose_folder(scene: &Path, params: &ProposeParams) -> Result<FolderOutc
             covered += 1;
             continue;
         }
+        if rejected_plans
+            .iter()
+            .any(|k| convex_iou(&plan, k) >= COVERED_IOU)
+        {
+            rejected += 1;
+            continue;
+        }
         let q = p.rotation();
         // `+ 0.0`: no negative zeros in the file.
         let rotation_xyzw = [q.i, q.j, q.k, q.w].map(|v| (v * 1e9).round() / 1e9 + 0.0);
+        let obb = json!({
+            "center": p.center,
+            "half_extents": p.half_extents,
+            "rotation_xyzw": rotation_xyzw,
+        });
+        let id = match earlier_ids.iter().find(|(b, _)| *b == obb) {
+            Some((_, id)) => *id,
+            None => {
+                next += 1;
+                next - 1
+            }
+        };
+        proposed += 1;
         out.push(json!({
-            "id": next,
+            "id": id,
             "category": UNKNOWN_CATEGORY,
             "source": PROPOSED,
             "room": room_of(p),
             "level": p.level,
             "confidence": p.confidence,
             "footprint_m2": p.footprint_m2,
-            "obb": {
-                "center": p.center,
-                "half_extents": p.half_extents,
-                "rotation_xyzw": rotation_xyzw,
-            },
+            "obb": obb,
         }));
-        next += 1;
     }
     file["objects"] = Value::Array(out);
+    let written =
+        scene::objects::parse(&serde_json::to_vec(&file).expect("JSON")).map_err(&file_err)?;
+    let picture_path = scene.join(PICTURE);
+    let picture = scene::draw::png_bytes(&render(&grid, &written));
     scene::output::write_json(&objects_path, &file)
         .map_err(|e| file_err(format!("cannot write: {e}")))?;
+    scene::output::write_atomic(&picture_path, &picture).map_err(|e| SceneError::File {
+        path: picture_path.clone(),
+        message: format!("cannot write: {e}"),
+    })?;
     Ok(FolderOutcome {
         objects_path,
-        proposed: (next - first_id) as usize,
+        picture_path,
+        proposed,
         first_id,
         kept: kept.len(),
         replaced: open.len(),
         covered,
+        rejected,
     })
 }
 

@@ -239,8 +239,26 @@ fn object_edits_label_move_resize_remove_and_concurrent_adds_lose_nothing() {
     // A labelled proposal survives a rerun of propose; a removed one is gone.
     ok(&["object", "remove", s, "--id", "1"]);
     assert!(get(&read(), 1).is_none());
+    let open = |v: &serde_json::Value| -> Vec<serde_json::Value> {
+        v["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|o| o["source"] == "proposed")
+            .cloned()
+            .collect()
+    };
+    let open_before = open(&read());
     ok(&["object", "propose", s]);
-    assert_eq!(get(&read(), 0).unwrap()["category"], "chest_of_drawers");
+    let again = read();
+    assert_eq!(get(&again, 0).unwrap()["category"], "chest_of_drawers");
+    assert!(get(&again, 1).is_none(), "a removed proposal stays removed");
+    assert_eq!(again["rejected_proposals"][0]["id"], 1);
+    assert_eq!(
+        open(&again),
+        open_before,
+        "the other proposals keep their ids and boxes"
+    );
 
     // Eight adds at once, each its own process: all eight land.
     let before = read()["objects"].as_array().unwrap().len();

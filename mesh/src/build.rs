@@ -558,6 +558,104 @@ struct FolderContents<'a> {
     key: &'a BuildKey,
 }
 
+/// `scan2scene semantic SCENE`: the HM3D semantic files rewritten from the
+/// folder's objects.json (after proposals or edits) on the mesh as built,
+/// without rebuilding it; scene.json's `semantic` entry and the hashes of
+/// what changed follow, so the folder stays current for the next `build`.
+/// Faces are labelled by the rule the simulator uses (`label_triangles`,
+/// 3 cm margin), every object included, as in `build`.
+pub fn rewrite_semantics(scene_dir: &Path) -> Result<SemanticFiles, BuildError> {
+    let werr = |path: &Path, message: String| BuildError::Write {
+        path: path.to_path_buf(),
+        message,
+    };
+    let manifest_path = scene_dir.join(MANIFEST);
+    if !manifest_path.is_file() {
+        return Err(BuildError::Input(format!(
+            "{}: no scene.json: not a folder `scan2scene build` wrote",
+            scene_dir.display()
+        )));
+    }
+    let mut manifest =
+        SceneManifest::read(&manifest_path).map_err(|e| BuildError::Input(e.to_string()))?;
+    let glb_name = manifest.glb.clone().expect("checked by read");
+    let objects_path = scene_dir.join(scene::folder::OBJECTS);
+    if !objects_path.is_file() {
+        return Err(BuildError::Input(format!(
+            "{}: no objects: `mklandmarks object propose` or `object add` makes them",
+            objects_path.display()
+        )));
+    }
+    let objects = scene::objects::read(&objects_path)
+        .map_err(|e| BuildError::Input(format!("{}: {}", e.path.display(), e.message)))?;
+    let boxes = scene::objects::boxes(&objects)
+        .map_err(|m| BuildError::Input(format!("{}: {m}", objects_path.display())))?;
+    let mesh_path = scene_dir.join(&glb_name);
+    let (mesh, _) = ingest::read_mesh(&mesh_path)
+        .map_err(|e| BuildError::Input(format!("{}: {e}", mesh_path.display())))?;
+    let labels = scene::objects::label_triangles(&mesh, &boxes, 0.03);
+    let (sem, txt) = crate::semantics::semantic(&mesh, &boxes, &labels);
+    let name = glb_name
+        .strip_suffix(".glb")
+        .unwrap_or(&glb_name)
+        .to_string();
+    let files = SemanticFiles {
+        glb: format!("{name}.semantic.glb"),
+        txt: format!("{name}.semantic.txt"),
+        objects: boxes.len(),
+        labelled_triangles: labels.iter().filter(|l| l.is_some()).count(),
+    };
+    let g = scene_dir.join(&files.glb);
+    scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
+    let t = scene_dir.join(&files.txt);
+    scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
+    let before = (manifest.outputs.clone(), manifest.semantic.clone());
+    for n in [&files.glb, &files.txt] {
+        manifest
+            .outputs
+            .insert(n.clone(), file_hash(&scene_dir.join(n))?);
+    }
+    // An objects.json the build copied in is now the edited one.
+    if manifest.outputs.contains_key(scene::folder::OBJECTS) {
+        manifest.outputs.insert(
+            scene::folder::OBJECTS.to_string(),
+            file_hash(&objects_path)?,
+        );
+    }
+    if let Some(c) = manifest.stages.as_object_mut() {
+        c.insert("labelled_triangles".into(), json!(files.labelled_triangles));
+    }
+    manifest.semantic = Some(files.clone());
+    // Written only when something changed: serde_json's float parsing is
+    // not exact in the last digit, so a read-and-write round trip would
+    // change unrelated bytes of an unchanged folder.
+    if (manifest.outputs.clone(), manifest.semantic.clone()) != before {
+        scene::output::write_json(&manifest_path, &manifest.to_value())
+            .map_err(|e| werr(&manifest_path, e.to_string()))?;
+    }
+    Ok(files)
+}
+
+/// What a person made in a scene folder, which a rebuild over it must not
+/// delete: the landmarks (hand edits live there) and an objects.json that
+/// the previous build did not write (proposals and their labels). Copied
+/// into the new folder, outside its `outputs`.
+pub const ANNOTATION_FILES: [&str; 2] = ["landmarks.json", "objects.json"];
+
+fn carry_annotations(out: &Path, tmp: &Path) -> Result<(), (PathBuf, String)> {
+    let written_before: Vec<String> = SceneManifest::read(&out.join(MANIFEST))
+        .map(|m| m.outputs.into_keys().collect())
+        .unwrap_or_default();
+    for name in ANNOTATION_FILES {
+        let (from, to) = (out.join(name), tmp.join(name));
+        if from.is_file() && !to.exists() && !written_before.iter().any(|w| w == name) {
+            std::fs::copy(&from, &to)
+                .map_err(|e| (from.clone(), format!("cannot keep it: {e}")))?;
+        }
+    }
+    Ok(())
+}
+
 /// The scene folder: `<name>.glb`, preview.png, semantic files (with
 /// objects), scene.json; assembled in a temporary folder beside `out` and
 /// renamed over it. Returns how many triangles got an object label.
@@ -667,6 +765,7 @@ fn write_scene_folder(
         .map_err(|e| werr(&tj, e.to_string()))?;
     let sj = tmp.path().join(MANIFEST);
     scene::output::write_json(&sj, &manifest.to_value()).map_err(|e| werr(&sj, e.to_string()))?;
+    carry_annotations(out, tmp.path()).map_err(|(path, m)| werr(&path, m))?;
     if out.exists() {
         std::fs::remove_dir_all(out).map_err(|e| werr(out, e.to_string()))?;
     }

@@ -6,5 +6,5 @@ fn bad_inputs_corpus() {
     let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
     let ran =
         scene::bad_inputs::run_corpus(&corpus, "scan2scene", env!("CARGO_BIN_EXE_scan2scene"));
-    assert_eq!(ran, 12, "cases of tests/bad_inputs/scan2scene");
+    assert_eq!(ran, 14, "cases of tests/bad_inputs/scan2scene");
 }

@@ -272,6 +272,67 @@ fn a_virtual_house_is_reconstructed_within_2_cm() {
             "{f}"
         );
     }
+
+    // `scan2scene semantic` on the mesh as built gives the build's own
+    // semantic bytes and leaves scene.json as it was; after a relabel, the
+    // table follows and the folder stays current for `build`.
+    let built: Vec<Vec<u8>> = ["house.semantic.glb", "house.semantic.txt", "scene.json"]
+        .iter()
+        .map(|f| std::fs::read(out.join(f)).unwrap())
+        .collect();
+    let files = mesh::build::rewrite_semantics(&out).unwrap();
+    assert_eq!(files.labelled_triangles, report.labelled_triangles.unwrap());
+    for (f, b) in ["house.semantic.glb", "house.semantic.txt", "scene.json"]
+        .iter()
+        .zip(&built)
+    {
+        assert_eq!(&std::fs::read(out.join(f)).unwrap(), b, "{f}");
+    }
+    let mut edited = objects.clone();
+    edited["objects"][0]["category"] = "mirror".into();
+    scene::output::write_json(&out.join("objects.json"), &edited).unwrap();
+    mesh::build::rewrite_semantics(&out).unwrap();
+    let txt = std::fs::read_to_string(out.join("house.semantic.txt")).unwrap();
+    assert!(
+        txt.lines()
+            .any(|l| l.starts_with("1,") && l.contains("\"mirror\"")),
+        "{txt}"
+    );
+    let again_report = build(&[d.path().join("scans.e57")], &out, &params).unwrap();
+    assert_eq!(again_report.triangles, report.triangles);
+    assert!(
+        std::fs::read_to_string(out.join("house.semantic.txt"))
+            .unwrap()
+            .contains("\"mirror\""),
+        "the edited folder is current: build reuses it"
+    );
+
+    // A rebuild over a folder keeps what a person made there: landmarks
+    // and an objects.json the build did not write.
+    let bare = BuildParams {
+        name: "house".into(),
+        ..Default::default()
+    };
+    build(&[d.path().join("scans.e57")], &again, &bare).unwrap();
+    assert!(
+        !again.join("objects.json").exists(),
+        "no objects given, none kept from a build"
+    );
+    std::fs::write(again.join("landmarks.json"), b"{\"rooms\": []}\n").unwrap();
+    std::fs::write(again.join("objects.json"), b"{\"objects\": []}\n").unwrap();
+    let other = BuildParams {
+        voxel: 0.012,
+        ..bare
+    };
+    build(&[d.path().join("scans.e57")], &again, &other).unwrap();
+    assert_eq!(
+        std::fs::read(again.join("landmarks.json")).unwrap(),
+        b"{\"rooms\": []}\n"
+    );
+    assert_eq!(
+        std::fs::read(again.join("objects.json")).unwrap(),
+        b"{\"objects\": []}\n"
+    );
 }
 
 #[test]

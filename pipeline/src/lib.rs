@@ -459,13 +459,75 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     }
     args.push(os("--json"));
     let scene_files: Vec<PathBuf> = SCENE_FILES.iter().map(|f| scene.join(f)).collect();
+    // Without objects the folder's objects.json is the proposals' output,
+    // and the semantic files with scene.json (whose `semantic` entry and
+    // hashes it updates) the semantic stage's, not the build's.
+    let proposing = objects.is_none();
+    let build_outputs: Vec<PathBuf> = if proposing {
+        vec![scene.join("scene.glb"), scene.join("preview.png")]
+    } else {
+        scene_files.clone()
+    };
     r.run(Stage {
         name: "build".into(),
         tool: "scan2scene",
         args: std::iter::once(os("build")).chain(args).collect(),
         inputs: scans.iter().cloned().chain(objects.clone()).collect(),
-        outputs: scene_files.clone(),
+        outputs: build_outputs,
     })?;
+
+    // 2b. A building without annotations: object proposals from the mesh
+    // (a rerun keeps every label a person gave), and once some are
+    // labelled, the semantic files from them.
+    let objects_file = scene.join(scene::folder::OBJECTS);
+    let mut goal_objects = 0;
+    if proposing {
+        r.run(Stage {
+            name: "propose".into(),
+            tool: "mklandmarks",
+            args: vec![
+                os("object"),
+                os("propose"),
+                scene.clone().into(),
+                os("--json"),
+            ],
+            inputs: vec![scene.join("scene.glb")],
+            outputs: vec![
+                objects_file.clone(),
+                scene.join(landmarks::propose::PICTURE),
+            ],
+        })?;
+        let listed = scene::objects::read(&objects_file).map_err(|e| PipelineError::File {
+            path: e.path,
+            message: e.message,
+        })?;
+        goal_objects = listed
+            .iter()
+            .filter(|o| scene::vocab::objectnav_index(&o.category).is_some())
+            .count();
+        if goal_objects > 0 {
+            r.run(Stage {
+                name: "semantic".into(),
+                tool: "scan2scene",
+                args: vec![os("semantic"), scene.clone().into(), os("--json")],
+                inputs: vec![scene.join("scene.glb"), objects_file.clone()],
+                outputs: vec![
+                    scene.join("scene.semantic.glb"),
+                    scene.join("scene.semantic.txt"),
+                    scene.join("scene.json"),
+                ],
+            })?;
+        } else {
+            let unlabelled = listed.len();
+            let message = format!(
+                "episodes and evaluation: {unlabelled} object proposals in {}, none of them labelled with an ObjectNav category yet (ObjectNav goals are objects). Label them — `mklandmarks object set {} --id ID --category CATEGORY` (also `object add`, `move`, `remove`; `mklandmarks serve {}` for the rooms) — then run this command again: it goes on from here",
+                objects_file.display(),
+                scene.display(),
+                scene.display()
+            );
+            skipped.push(message);
+        }
+    }
 
     // 3. The object-to-room statistic: over the embedded houses, unless given.
     let stats = match &opts.room_stats {
@@ -550,7 +612,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     let report_dir = out.join("report");
     let episodes = out.join("episodes");
     let eval = out.join("eval");
-    let has_objects = objects.is_some();
+    let has_objects = objects.is_some() || goal_objects > 0;
     if has_objects {
         // 5. Episodes.
         r.run(Stage {
@@ -638,10 +700,6 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             inputs,
             outputs: vec![eval.clone(), report_dir.join("recordings")],
         })?;
-    } else {
-        skipped.push(
-            "episodes and evaluation: no --objects given (ObjectNav goals are objects; annotate them in objects.json, the format `virtualscan` writes)".to_string(),
-        );
     }
 
     // 7. The report folder.
@@ -722,6 +780,11 @@ fn write_report(
             scene.join("landmarks.png"),
             "landmarks.png",
             "rooms, centres and types (landmarks)",
+        ),
+        (
+            scene.join(landmarks::propose::PICTURE),
+            "objects.png",
+            "object proposals (orange, by id) and labelled objects (blue)",
         ),
         (
             stats.with_extension("png"),

@@ -373,13 +373,15 @@ fn run(cli: Cli) -> Result<()> {
                 json,
                 serde_json::to_value(&done)?,
                 format!(
-                    "{} proposals (ids {}…) written to {}; {} objects kept, {} earlier proposals replaced, {} proposals left out as kept objects",
+                    "{} proposals written to {} (earlier ones keep their ids, new ones from {}; boxes and ids drawn in {}); {} objects kept, {} earlier proposals replaced, {} left out as kept objects, {} as removed before",
                     done.proposed,
-                    done.first_id,
                     done.objects_path.display(),
+                    done.first_id,
+                    done.picture_path.display(),
                     done.kept,
                     done.replaced,
-                    done.covered
+                    done.covered,
+                    done.rejected
                 ),
             );
             Ok(())

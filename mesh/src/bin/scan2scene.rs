@@ -38,6 +38,13 @@ enum Command {
         #[arg(long)]
         check_crc: bool,
     },
+    /// Rewrite a built scene folder's semantic files (`<name>.semantic.glb`,
+    /// `.semantic.txt`) from its objects.json, without rebuilding the mesh.
+    Semantic {
+        scene: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Reconstruct a glb scene folder from scans, or re-orient and simplify a
     /// textured mesh export (OBJ, PLY, glTF).
     Build {
@@ -361,6 +368,22 @@ fn run(cli: Cli) -> Result<()> {
                     report.setups,
                     report.points_in,
                     report.carved
+                );
+            }
+            Ok(())
+        }
+        Command::Semantic { scene, json } => {
+            let files = mesh::build::rewrite_semantics(&scene)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&files)?);
+            } else {
+                println!(
+                    "{}: {} objects, {} triangles labelled → {}, {}",
+                    scene.display(),
+                    files.objects,
+                    files.labelled_triangles,
+                    files.glb,
+                    files.txt
                 );
             }
             Ok(())
