@@ -244,9 +244,13 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
         ObjectEdit::Remove { id } => {
             let k = find(list, *id).map_err(&err)?;
             let gone = list.remove(k);
-            // A proposal removed is a person's "not an object": remembered,
-            // so a rerun of `propose` does not bring it back.
-            if gone["source"] == crate::propose::PROPOSED {
+            // A proposal removed (edited or not) is a person's "not an
+            // object": its proposed box is remembered, so a rerun of
+            // `propose` does not bring it back.
+            let proposed_box = gone.get(crate::propose::PROPOSED_OBB).cloned().or_else(|| {
+                (gone["source"] == crate::propose::PROPOSED).then(|| gone["obb"].clone())
+            });
+            if let Some(obb) = proposed_box {
                 let rejected = &mut file[crate::propose::REJECTED];
                 if !rejected.is_array() {
                     *rejected = json!([]);
@@ -254,7 +258,7 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
                 rejected
                     .as_array_mut()
                     .expect("made an array")
-                    .push(json!({"id": gone["id"], "obb": gone["obb"]}));
+                    .push(json!({"id": gone["id"], "obb": obb}));
             }
             *id
         }

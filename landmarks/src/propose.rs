@@ -311,7 +311,8 @@ pub fn propose(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<Propos
                 let f = floor_at(i);
                 let (lo_band, wall) = (f + params.min_height, f + params.wall_height);
                 let column = &pieces[starts[i]..starts[i + 1]];
-                // Above this level's next storey: another level's things.
+                // Inside the building: something over the cell (a ceiling,
+                // within a storey of any height).
                 let ceiling = column
                     .iter()
                     .any(|p| p.lo as f64 >= wall && (p.lo as f64) < f + 5.0);
@@ -350,7 +351,6 @@ pub fn propose(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<Propos
                         corners.push([x + dx * cell, z + dz * cell]);
                     }
                 }
-                // Cells on the hull only: interior corners cannot change it.
                 let (centre, half, theta) = min_area_rect(corners);
                 let floor = part.iter().map(|&i| floor_at(i)).sum::<f64>() / part.len() as f64;
                 let top_y = part
@@ -360,7 +360,8 @@ pub fn propose(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<Propos
                 let box_area = 4.0 * half[0] * half[1];
                 let fill = (area / box_area.max(1e-12)).min(1.0);
                 let confidence = fill * (1.0 - (-(area / params.min_footprint - 1.0)).exp());
-                let mm = crate::auto::round_mm;
+                // Millimetres, and `+ 0.0`: no negative zeros in the file.
+                let mm = |v: f64| crate::auto::round_mm(v) + 0.0;
                 level_out.push(Proposal {
                     level: level.index,
                     center: [mm(centre[0]), mm((floor + top_y) / 2.0), mm(centre[1])],

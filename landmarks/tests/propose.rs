@@ -259,6 +259,20 @@ fn object_edits_label_move_resize_remove_and_concurrent_adds_lose_nothing() {
         open_before,
         "the other proposals keep their ids and boxes"
     );
+    // Removing the labelled one too: its spot is not proposed again either.
+    let proposed_at = get(&again, 0).unwrap()["proposed_obb"].clone();
+    ok(&["object", "remove", s, "--id", "0"]);
+    ok(&["object", "propose", s]);
+    let third = read();
+    assert_eq!(third["rejected_proposals"][1]["obb"], proposed_at);
+    assert!(
+        !third["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|o| o["obb"] == proposed_at),
+        "a removed labelled proposal does not come back"
+    );
 
     // Eight adds at once, each its own process: all eight land.
     let before = read()["objects"].as_array().unwrap().len();
