@@ -219,7 +219,20 @@ pub(crate) struct Piece {
 /// index cell `i`'s pieces. What `build` computes, for later readers of the
 /// same grid (object proposals).
 pub(crate) fn surface_columns(mesh: &Mesh, grid: &NavGrid) -> (Vec<usize>, Vec<Piece>) {
-    let (origin, cell, width, height) = (grid.origin, grid.cell, grid.width, grid.height);
+    // Nothing is walkable (cos > 1): only the spans are read.
+    column_pieces(mesh, grid.origin, grid.cell, grid.width, grid.height, 2.0)
+}
+
+/// Every triangle clipped to the grid's columns, sorted by cell, with each
+/// cell's start index (`starts[i]..starts[i + 1]`).
+fn column_pieces(
+    mesh: &Mesh,
+    origin: [f64; 2],
+    cell: f64,
+    width: usize,
+    height: usize,
+    min_up: f64,
+) -> (Vec<usize>, Vec<Piece>) {
     let mut pieces: Vec<Piece> = mesh
         .triangles
         .par_chunks(4096)
@@ -227,13 +240,12 @@ pub(crate) fn surface_columns(mesh: &Mesh, grid: &NavGrid) -> (Vec<usize>, Vec<P
             let mut out = Vec::new();
             for t in chunk {
                 let tri = t.map(|i| mesh.positions[i as usize].map(f64::from));
-                // Nothing is walkable (cos > 1): only the spans are read.
-                triangle_pieces(tri, origin, cell, width, height, 2.0, &mut out);
+                triangle_pieces(tri, origin, cell, width, height, min_up, &mut out);
             }
             out
         })
         .collect();
-    pieces.par_sort_unstable_by_key(|p| (p.cell, p.lo.to_bits(), p.hi.to_bits()));
+    pieces.par_sort_unstable_by_key(|p| p.cell);
     let mut starts = vec![0usize; width * height + 1];
     for p in &pieces {
         starts[p.cell as usize + 1] += 1;
@@ -676,28 +688,8 @@ pub fn build(mesh: &Mesh, agent: &Body, params: &NavParams) -> Result<NavGrid, N
         return Err(NavError::TooLarge(width, height, cell));
     }
     let min_up = agent.max_slope_deg.to_radians().cos();
-    let mut pieces: Vec<Piece> = mesh
-        .triangles
-        .par_chunks(4096)
-        .flat_map_iter(|chunk| {
-            let mut out = Vec::new();
-            for t in chunk {
-                let tri = t.map(|i| mesh.positions[i as usize].map(f64::from));
-                triangle_pieces(tri, origin, cell, width, height, min_up, &mut out);
-            }
-            out
-        })
-        .collect();
-    pieces.par_sort_unstable_by_key(|p| p.cell);
-
     // Per column: free floors and all walkable heights.
-    let mut starts = vec![0usize; width * height + 1];
-    for p in &pieces {
-        starts[p.cell as usize + 1] += 1;
-    }
-    for i in 0..width * height {
-        starts[i + 1] += starts[i];
-    }
+    let (starts, pieces) = column_pieces(mesh, origin, cell, width, height, min_up);
     let columns: Vec<(Vec<f32>, Vec<bool>, Vec<f32>)> = (0..width * height)
         .into_par_iter()
         .map(|i| {

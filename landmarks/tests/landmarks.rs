@@ -7,7 +7,6 @@ mod common;
 use landmarks::auto::{self, AutoParams};
 use landmarks::body::Body;
 use landmarks::file::{Landmarks, Source};
-use std::process::Command;
 
 /// The quality bar of issue 5 on truth meshes of eight buildings; types
 /// from a statistic over sixty other buildings.
@@ -70,12 +69,8 @@ fn stacked_storeys_are_two_levels() {
     assert!((upper.center[1] - 3.0).abs() < 0.01, "{:?}", upper.center);
 }
 
-fn mklandmarks(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mklandmarks"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod cli;
+use cli::mklandmarks;
 
 #[test]
 fn auto_keeps_hand_edits_and_reruns_byte_identically() {

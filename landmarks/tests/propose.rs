@@ -9,12 +9,8 @@ use landmarks::nav::{self, NavParams};
 use landmarks::propose::{self, ProposeParams};
 use std::process::Command;
 
-fn mklandmarks(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mklandmarks"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod cli;
+use cli::mklandmarks;
 
 /// Issue 24's bar on truth meshes of four buildings: recall of the truth
 /// objects with a plan footprint ≥ 0.25 m² at plan IoU ≥ 0.3 (the

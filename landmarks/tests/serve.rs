@@ -18,12 +18,8 @@ use std::process::{Child, Command, Stdio};
 
 const HOST: &str = "127.0.0.1:8765";
 
-fn mklandmarks(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mklandmarks"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod cli;
+use cli::mklandmarks;
 
 /// A scene folder after `mklandmarks auto`.
 fn annotated_scene(dir: &Path, seed: u64, rooms: usize) -> std::path::PathBuf {
