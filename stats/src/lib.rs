@@ -165,7 +165,8 @@ pub fn collect(
         scene_count += list.scenes;
         let mut s = SceneSummary {
             scene: path.display().to_string(),
-            rooms: list.rooms.len(),
+            // Like a folder's: every room, the unmapped ones too.
+            rooms: list.rooms.len() + list.unmapped_rooms.values().sum::<usize>(),
             other_objects: list.other_objects.values().sum(),
             objects_counted: list.rooms.iter().map(|(_, c)| c.len()).sum(),
             ..Default::default()
