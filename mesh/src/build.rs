@@ -562,8 +562,7 @@ struct FolderContents<'a> {
 /// folder's objects.json (after proposals or edits) on the mesh as built,
 /// without rebuilding it; scene.json's `semantic` entry and the hashes of
 /// what changed follow, so the folder stays current for the next `build`.
-/// Faces are labelled by the rule the simulator uses (`label_triangles`,
-/// 3 cm margin), every object included, as in `build`.
+/// Faces are labelled as `build` labels them (`write_semantic_files`).
 pub fn rewrite_semantics(scene_dir: &Path) -> Result<SemanticFiles, BuildError> {
     let werr = |path: &Path, message: String| BuildError::Write {
         path: path.to_path_buf(),
@@ -593,22 +592,8 @@ pub fn rewrite_semantics(scene_dir: &Path) -> Result<SemanticFiles, BuildError> 
     let mesh_path = scene_dir.join(&glb_name);
     let (mesh, _) = ingest::read_mesh(&mesh_path)
         .map_err(|e| BuildError::Input(format!("{}: {e}", mesh_path.display())))?;
-    let labels = scene::objects::label_triangles(&mesh, &boxes, 0.03);
-    let (sem, txt) = crate::semantics::semantic(&mesh, &boxes, &labels);
-    let name = glb_name
-        .strip_suffix(".glb")
-        .unwrap_or(&glb_name)
-        .to_string();
-    let files = SemanticFiles {
-        glb: format!("{name}.semantic.glb"),
-        txt: format!("{name}.semantic.txt"),
-        objects: boxes.len(),
-        labelled_triangles: labels.iter().filter(|l| l.is_some()).count(),
-    };
-    let g = scene_dir.join(&files.glb);
-    scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
-    let t = scene_dir.join(&files.txt);
-    scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
+    let name = glb_name.strip_suffix(".glb").unwrap_or(&glb_name);
+    let files = write_semantic_files(scene_dir, name, &mesh, &boxes)?;
     let before = (manifest.outputs.clone(), manifest.semantic.clone());
     for n in [&files.glb, &files.txt] {
         manifest
@@ -633,6 +618,34 @@ pub fn rewrite_semantics(scene_dir: &Path) -> Result<SemanticFiles, BuildError> 
         scene::output::write_json(&manifest_path, &manifest.to_value())
             .map_err(|e| werr(&manifest_path, e.to_string()))?;
     }
+    Ok(files)
+}
+
+/// `<name>.semantic.glb` and `<name>.semantic.txt` in `dir`: faces labelled
+/// by the simulator's rule (`label_triangles`, 3 cm margin), every object
+/// included. What `build` writes and `semantic` rewrites.
+fn write_semantic_files(
+    dir: &Path,
+    name: &str,
+    mesh: &Mesh,
+    objects: &[scene::objects::ObjectBox],
+) -> Result<SemanticFiles, BuildError> {
+    let werr = |path: &Path, message: String| BuildError::Write {
+        path: path.to_path_buf(),
+        message,
+    };
+    let labels = scene::objects::label_triangles(mesh, objects, 0.03);
+    let (sem, txt) = crate::semantics::semantic(mesh, objects, &labels);
+    let files = SemanticFiles {
+        glb: format!("{name}.semantic.glb"),
+        txt: format!("{name}.semantic.txt"),
+        objects: objects.len(),
+        labelled_triangles: labels.iter().filter(|l| l.is_some()).count(),
+    };
+    let g = dir.join(&files.glb);
+    scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
+    let t = dir.join(&files.txt);
+    scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
     Ok(files)
 }
 
@@ -702,22 +715,11 @@ fn write_scene_folder(
     let mut labelled_triangles = None;
     let mut semantic = None;
     if let (Some(objs), Some(path)) = (objects, &p.objects) {
-        let labels = scene::objects::label_triangles(mesh, objs, 0.03);
-        let (sem, txt) = crate::semantics::semantic(mesh, objs, &labels);
-        let n = labels.iter().filter(|l| l.is_some()).count();
-        labelled_triangles = Some(n);
-        let g = tmp.path().join(format!("{}.semantic.glb", p.name));
-        scene::glb::write_glb(&g, &sem).map_err(|m| werr(&g, m))?;
-        let t = tmp.path().join(format!("{}.semantic.txt", p.name));
-        scene::output::write_atomic(&t, txt.as_bytes()).map_err(|e| werr(&t, e.to_string()))?;
+        let files = write_semantic_files(tmp.path(), &p.name, mesh, objs)?;
+        labelled_triangles = Some(files.labelled_triangles);
         let o = tmp.path().join("objects.json");
         std::fs::copy(path, &o).map_err(|e| werr(&o, e.to_string()))?;
-        semantic = Some(SemanticFiles {
-            glb: format!("{}.semantic.glb", p.name),
-            txt: format!("{}.semantic.txt", p.name),
-            objects: objs.len(),
-            labelled_triangles: n,
-        });
+        semantic = Some(files);
     }
     // Hashes of what was written, so a rerun can tell the folder is intact.
     let mut outputs = std::collections::BTreeMap::new();

@@ -313,61 +313,21 @@ fn run(cli: Cli) -> Result<()> {
             bind,
             agent,
         } => serve_command(&scene, port, bind, &agent),
-        Command::Object {
-            command:
-                ObjectCommand::Add {
-                    scene,
-                    category,
-                    center,
-                    size,
-                    yaw,
-                    json,
-                },
-        } => object_edit(
-            &scene,
-            json,
-            ObjectEdit::Add {
-                category,
-                center,
-                size,
-                yaw_deg: yaw,
-            },
-        ),
-        Command::Object {
-            command:
-                ObjectCommand::Set {
-                    scene,
-                    id,
-                    category,
-                    size,
-                    yaw,
-                    json,
-                },
-        } => object_edit(
-            &scene,
-            json,
-            ObjectEdit::Set {
-                id,
-                category,
-                size,
-                yaw_deg: yaw,
-            },
-        ),
-        Command::Object {
-            command:
-                ObjectCommand::Move {
-                    scene,
-                    id,
-                    to,
-                    json,
-                },
-        } => object_edit(&scene, json, ObjectEdit::Move { id, to }),
-        Command::Object {
-            command: ObjectCommand::Remove { scene, id, json },
-        } => object_edit(&scene, json, ObjectEdit::Remove { id }),
-        Command::Object {
-            command: ObjectCommand::Propose { scene, json },
-        } => {
+        Command::Object { command } => object_command(command),
+        Command::ImportHouse { file, out, json } => {
+            let imported = import::house::read(&file)?;
+            write_import(&out, imported, json)
+        }
+        Command::ImportAi2thor { file, out, json } => {
+            let imported = import::ai2thor::read(&file)?;
+            write_import(&out, imported, json)
+        }
+    }
+}
+
+fn object_command(command: ObjectCommand) -> Result<()> {
+    let (scene, json, edit) = match command {
+        ObjectCommand::Propose { scene, json } => {
             let done = landmarks::propose::propose_folder(&scene, &Default::default())?;
             print(
                 json,
@@ -384,17 +344,51 @@ fn run(cli: Cli) -> Result<()> {
                     done.rejected
                 ),
             );
-            Ok(())
+            return Ok(());
         }
-        Command::ImportHouse { file, out, json } => {
-            let imported = import::house::read(&file)?;
-            write_import(&out, imported, json)
-        }
-        Command::ImportAi2thor { file, out, json } => {
-            let imported = import::ai2thor::read(&file)?;
-            write_import(&out, imported, json)
-        }
-    }
+        ObjectCommand::Add {
+            scene,
+            category,
+            center,
+            size,
+            yaw,
+            json,
+        } => (
+            scene,
+            json,
+            ObjectEdit::Add {
+                category,
+                center,
+                size,
+                yaw_deg: yaw,
+            },
+        ),
+        ObjectCommand::Set {
+            scene,
+            id,
+            category,
+            size,
+            yaw,
+            json,
+        } => (
+            scene,
+            json,
+            ObjectEdit::Set {
+                id,
+                category,
+                size,
+                yaw_deg: yaw,
+            },
+        ),
+        ObjectCommand::Move {
+            scene,
+            id,
+            to,
+            json,
+        } => (scene, json, ObjectEdit::Move { id, to }),
+        ObjectCommand::Remove { scene, id, json } => (scene, json, ObjectEdit::Remove { id }),
+    };
+    object_edit(&scene, json, edit)
 }
 
 fn object_edit(scene: &Path, json: bool, edit: ObjectEdit) -> Result<()> {
