@@ -416,12 +416,7 @@ pub fn episodes(
                 continue;
             }
             let yaw = rng.f64() * std::f64::consts::TAU;
-            let start_room = marks.and_then(|m| {
-                m.rooms
-                    .iter()
-                    .find(|r| r.level == level && landmarks::file::contains(&r.polygon, xz))
-                    .map(|r| r.id)
-            });
+            let start_room = marks.and_then(|m| m.room_at(level, xz).map(|r| r.id));
             made = Some(Episode {
                 category: cats[c].to_string(),
                 start,

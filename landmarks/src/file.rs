@@ -150,6 +150,24 @@ pub fn room_type(name: &str) -> Result<&'static str, EditError> {
 }
 
 impl Landmarks {
+    /// The level holding height `y` (scene frame): the highest whose floor
+    /// is at most half a metre above it, as the navigability grid assigns
+    /// floors; a file without level records has one level, 0.
+    pub fn level_at(&self, y: f64) -> usize {
+        self.levels
+            .iter()
+            .filter(|l| l.height - 0.5 <= y)
+            .map(|l| l.index)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The room on `level` whose outline holds the plan point (x, z).
+    pub fn room_at(&self, level: usize, xz: [f64; 2]) -> Option<&Room> {
+        self.rooms
+            .iter()
+            .find(|r| r.level == level && contains(&r.polygon, xz))
+    }
     pub fn read(path: &Path) -> Result<Landmarks, EditError> {
         let err = |message: String| EditError::File {
             path: path.to_owned(),

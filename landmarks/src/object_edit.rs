@@ -84,20 +84,13 @@ fn rotation_of(yaw_deg: f64) -> Result<[f64; 4], String> {
     if !yaw_deg.is_finite() {
         return Err(format!("yaw {yaw_deg}°: not a finite number"));
     }
-    let h = yaw_deg.to_radians() / 2.0;
-    // `+ 0.0`: no negative zeros in the file.
-    Ok([0.0, h.sin(), 0.0, h.cos()].map(|v| (v * 1e9).round() / 1e9 + 0.0))
+    Ok(crate::propose::yaw_rotation_xyzw(yaw_deg.to_radians()))
 }
 
-/// The landmark room (same rules as the proposals) holding `p`, −1 if none.
+/// The landmark room holding `p` (its level by height), −1 if none.
 fn room_at(marks: Option<&Landmarks>, p: [f64; 3]) -> i64 {
     marks
-        .and_then(|m| {
-            m.rooms
-                .iter()
-                .filter(|r| (p[1] - r.center[1]).abs() < 2.5)
-                .find(|r| crate::file::contains(&r.polygon, [p[0], p[2]]))
-        })
+        .and_then(|m| m.room_at(m.level_at(p[1]), [p[0], p[2]]))
         .map_or(-1, |r| r.id as i64)
 }
 

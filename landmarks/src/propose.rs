@@ -83,6 +83,14 @@ impl Proposal {
     }
 }
 
+/// `objects.json`'s `rotation_xyzw` of a turn of `yaw` radians about +y,
+/// rounded to 1e-9 (what proposals and hand edits write).
+pub fn yaw_rotation_xyzw(yaw: f64) -> [f64; 4] {
+    let h = yaw / 2.0;
+    // `+ 0.0`: no negative zeros in the file.
+    [0.0, h.sin(), 0.0, h.cos()].map(|v| (v * 1e9).round() / 1e9 + 0.0)
+}
+
 /// Plan outline (x, z) of an oriented box: the hull of its corners.
 pub fn box_plan(center: [f64; 3], half: [f64; 3], rotation: &UnitQuaternion<f64>) -> Vec<[f64; 2]> {
     let mut corners = Vec::with_capacity(8);
@@ -609,12 +617,7 @@ pub fn propose_folder(scene: &Path, params: &ProposeParams) -> Result<FolderOutc
     let room_of = |p: &Proposal| -> i64 {
         marks
             .as_ref()
-            .and_then(|m| {
-                m.rooms.iter().find(|r| {
-                    r.level == p.level
-                        && crate::file::contains(&r.polygon, [p.center[0], p.center[2]])
-                })
-            })
+            .and_then(|m| m.room_at(p.level, [p.center[0], p.center[2]]))
             .map_or(-1, |r| r.id as i64)
     };
     let mut out = kept.clone();
@@ -636,9 +639,7 @@ pub fn propose_folder(scene: &Path, params: &ProposeParams) -> Result<FolderOutc
             rejected += 1;
             continue;
         }
-        let q = p.rotation();
-        // `+ 0.0`: no negative zeros in the file.
-        let rotation_xyzw = [q.i, q.j, q.k, q.w].map(|v| (v * 1e9).round() / 1e9 + 0.0);
+        let rotation_xyzw = yaw_rotation_xyzw(p.yaw);
         let obb = json!({
             "center": p.center,
             "half_extents": p.half_extents,
