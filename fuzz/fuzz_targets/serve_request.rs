@@ -3,8 +3,8 @@
 //! (`mklandmarks serve`) on a virtual building: requests are separated by
 //! 0xFF; a request's first byte picks the route, the rest is its body (or
 //! its URL). Whatever arrives, the handler must answer, and landmarks.json
-//! on disk must stay a valid landmarks file. Each input starts from the same
-//! file and no pending edits.
+//! and objects.json on disk must stay valid files of their kinds. Each input
+//! starts from the same files and no pending edits.
 use landmarks::file::Landmarks;
 use landmarks::serve::{handle, own_hosts, Editor, Request};
 use libfuzzer_sys::fuzz_target;
@@ -14,6 +14,7 @@ struct Fixture {
     editor: Editor,
     hosts: Vec<String>,
     original: Vec<u8>,
+    objects: Vec<u8>,
 }
 
 fn fixture() -> &'static Fixture {
@@ -37,7 +38,8 @@ fn fixture() -> &'static Fixture {
         };
         assert_eq!(handle(&editor, &hosts, &save).status, 200);
         let original = std::fs::read(editor.landmarks_path()).unwrap();
-        Fixture { editor, hosts, original }
+        let objects = std::fs::read(dir.join("objects.json")).unwrap();
+        Fixture { editor, hosts, original, objects }
     })
 }
 
@@ -45,6 +47,8 @@ fuzz_target!(|data: &[u8]| {
     let f = fixture();
     let path = f.editor.landmarks_path();
     std::fs::write(path, &f.original).unwrap();
+    let objects_path = path.with_file_name("objects.json");
+    std::fs::write(&objects_path, &f.objects).unwrap();
     let call = |url: &str, body: &[u8]| {
         handle(
             &f.editor,
@@ -72,5 +76,7 @@ fuzz_target!(|data: &[u8]| {
         };
         assert!(reply.status >= 200 && reply.status < 600);
         Landmarks::read(path).expect("landmarks.json stays valid");
+        let objects = std::fs::read(&objects_path).unwrap();
+        scene::objects::parse(&objects).expect("objects.json stays valid");
     }
 });

@@ -56,7 +56,7 @@ pub fn categories() -> impl Iterator<Item = &'static str> {
         .chain(vocab::mpcat40_objects().filter(|c| vocab::objectnav_index(c).is_none()))
 }
 
-fn check_category(name: &str) -> Result<(String, Option<u32>), String> {
+pub(crate) fn check_category(name: &str) -> Result<(String, Option<u32>), String> {
     let n = name.trim().to_lowercase().replace([' ', '-'], "_");
     if categories().any(|c| c == n) {
         return Ok((n.clone(), vocab::mpcat40_index(&n)));
@@ -103,58 +103,48 @@ fn remember_proposal(o: &mut Value) {
     }
 }
 
-/// Applies `edit` to the folder's objects.json (created by an `Add` when
-/// missing) and returns the edited object's id.
-pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
-    let path = scene.join(scene::folder::OBJECTS);
-    let err = |message: String| EditError {
-        path: path.clone(),
-        message,
-    };
-    if !scene.is_dir() {
-        return Err(EditError {
-            path: scene.to_owned(),
-            message: "not a scene folder (no such directory)".into(),
-        });
+/// A folder's objects.json as JSON, checked by `scene::objects`' rules.
+pub fn read_file(path: &Path) -> Result<Value, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    scene::objects::parse(&bytes)?;
+    serde_json::from_slice(&bytes).map_err(|e| format!("not JSON: {e}"))
+}
+
+/// An objects.json with no objects yet (what the first `Add` starts from).
+pub fn empty_file() -> Value {
+    json!({"frame": "scene, Y-up, metres", "objects": []})
+}
+
+/// The position in `file`'s objects of the one with `id`.
+pub fn position_of(file: &Value, id: u32) -> Result<usize, String> {
+    let list = file["objects"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    list.iter().position(|o| o["id"] == id).ok_or_else(|| {
+        let mut ids: Vec<u64> = list.iter().filter_map(|o| o["id"].as_u64()).collect();
+        ids.sort_unstable();
+        format!(
+            "no object with id {id} (the file holds {} object{}{})",
+            ids.len(),
+            if ids.len() == 1 { "" } else { "s" },
+            match (ids.first(), ids.last()) {
+                (Some(a), Some(b)) => format!(", ids {a}–{b}"),
+                _ => String::new(),
+            }
+        )
+    })
+}
+
+/// Applies `edit` to an objects.json value (`marks`: the landmarks whose
+/// rooms objects are put in) and returns the edited object's id. On an
+/// error `file` may be half edited: callers edit a copy (the folder edit
+/// and the annotation page's draft do).
+pub fn apply(
+    file: &mut Value,
+    marks: Option<&Landmarks>,
+    edit: &ObjectEdit,
+) -> Result<u32, String> {
+    if !file["objects"].is_array() {
+        return Err("no `objects` list".into());
     }
-    let _lock = scene::output::lock_folder_of(&path)
-        .map_err(|e| err(format!("cannot lock its folder: {e}")))?;
-    let mut file: Value = if path.exists() {
-        let bytes = std::fs::read(&path).map_err(|e| err(format!("cannot read: {e}")))?;
-        scene::objects::parse(&bytes).map_err(&err)?;
-        serde_json::from_slice(&bytes).map_err(|e| err(format!("not JSON: {e}")))?
-    } else if matches!(edit, ObjectEdit::Add { .. }) {
-        json!({"frame": "scene, Y-up, metres", "objects": []})
-    } else {
-        return Err(err(
-            "no objects yet; `mklandmarks object propose` or `object add` makes the file".into(),
-        ));
-    };
-    let lm_path = scene.join(crate::file::FILE_NAME);
-    let marks = if lm_path.exists() {
-        Some(Landmarks::read(&lm_path).map_err(|e| EditError {
-            path: lm_path.clone(),
-            message: e.to_string(),
-        })?)
-    } else {
-        None
-    };
-    let list = file["objects"].as_array_mut().expect("checked by parse");
-    let find = |list: &[Value], id: u32| -> Result<usize, String> {
-        list.iter().position(|o| o["id"] == id).ok_or_else(|| {
-            let mut ids: Vec<u64> = list.iter().filter_map(|o| o["id"].as_u64()).collect();
-            ids.sort_unstable();
-            format!(
-                "no object with id {id} (the file holds {} object{}{})",
-                ids.len(),
-                if ids.len() == 1 { "" } else { "s" },
-                match (ids.first(), ids.last()) {
-                    (Some(a), Some(b)) => format!(", ids {a}–{b}"),
-                    _ => String::new(),
-                }
-            )
-        })
-    };
     let id = match edit {
         ObjectEdit::Add {
             category,
@@ -162,12 +152,13 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
             size,
             yaw_deg,
         } => {
-            let (category, mpcat40) = check_category(category).map_err(&err)?;
-            let half = check_size(*size).map_err(&err)?;
+            let (category, mpcat40) = check_category(category)?;
+            let half = check_size(*size)?;
             if !center.iter().all(|c| c.is_finite()) {
-                return Err(err(format!("centre {center:?}: not finite")));
+                return Err(format!("centre {center:?}: not finite"));
             }
-            let rotation = rotation_of(*yaw_deg).map_err(&err)?;
+            let rotation = rotation_of(*yaw_deg)?;
+            let list = file["objects"].as_array_mut().expect("checked above");
             let id = list
                 .iter()
                 .filter_map(|o| o["id"].as_u64())
@@ -178,7 +169,7 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
                 "id": id,
                 "category": category,
                 "source": ANNOTATED,
-                "room": room_at(marks.as_ref(), *center),
+                "room": room_at(marks, *center),
                 "obb": {"center": center, "half_extents": half, "rotation_xyzw": rotation},
             });
             if let Some(m) = mpcat40 {
@@ -193,16 +184,16 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
             size,
             yaw_deg,
         } => {
-            let k = find(list, *id).map_err(&err)?;
+            let k = position_of(file, *id)?;
             if category.is_none() && size.is_none() && yaw_deg.is_none() {
-                return Err(err(format!(
+                return Err(format!(
                     "object {id}: nothing to set (give --category, --size or --yaw)"
-                )));
+                ));
             }
-            let o = &mut list[k];
+            let o = &mut file["objects"][k];
             remember_proposal(o);
             if let Some(c) = category {
-                let (c, mpcat40) = check_category(c).map_err(&err)?;
+                let (c, mpcat40) = check_category(c)?;
                 o["category"] = c.into();
                 match mpcat40 {
                     Some(m) => o["mpcat40"] = m.into(),
@@ -214,29 +205,33 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
                 }
             }
             if let Some(s) = size {
-                o["obb"]["half_extents"] = json!(check_size(*s).map_err(&err)?);
+                o["obb"]["half_extents"] = json!(check_size(*s)?);
             }
             if let Some(y) = yaw_deg {
-                o["obb"]["rotation_xyzw"] = json!(rotation_of(*y).map_err(&err)?);
+                o["obb"]["rotation_xyzw"] = json!(rotation_of(*y)?);
             }
             // A person has looked at it: a rerun of `propose` keeps it.
             o["source"] = ANNOTATED.into();
             *id
         }
         ObjectEdit::Move { id, to } => {
-            let k = find(list, *id).map_err(&err)?;
+            let k = position_of(file, *id)?;
             if !to.iter().all(|c| c.is_finite()) {
-                return Err(err(format!("centre {to:?}: not finite")));
+                return Err(format!("centre {to:?}: not finite"));
             }
-            remember_proposal(&mut list[k]);
-            list[k]["obb"]["center"] = json!(to);
-            list[k]["room"] = room_at(marks.as_ref(), *to).into();
-            list[k]["source"] = ANNOTATED.into();
+            let o = &mut file["objects"][k];
+            remember_proposal(o);
+            o["obb"]["center"] = json!(to);
+            o["room"] = room_at(marks, *to).into();
+            o["source"] = ANNOTATED.into();
             *id
         }
         ObjectEdit::Remove { id } => {
-            let k = find(list, *id).map_err(&err)?;
-            let gone = list.remove(k);
+            let k = position_of(file, *id)?;
+            let gone = file["objects"]
+                .as_array_mut()
+                .expect("checked above")
+                .remove(k);
             // A proposal removed (edited or not) is a person's "not an
             // object": its proposed box is remembered, so a rerun of
             // `propose` does not bring it back.
@@ -256,8 +251,46 @@ pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
             *id
         }
     };
-    let text = serde_json::to_vec(&file).expect("JSON");
-    scene::objects::parse(&text).map_err(|m| err(format!("the edit would break the file: {m}")))?;
+    let text = serde_json::to_vec(&*file).expect("JSON");
+    scene::objects::parse(&text).map_err(|m| format!("the edit would break the file: {m}"))?;
+    Ok(id)
+}
+
+/// Applies `edit` to the folder's objects.json (created by an `Add` when
+/// missing) and returns the edited object's id.
+pub fn edit_folder(scene: &Path, edit: &ObjectEdit) -> Result<u32, EditError> {
+    let path = scene.join(scene::folder::OBJECTS);
+    let err = |message: String| EditError {
+        path: path.clone(),
+        message,
+    };
+    if !scene.is_dir() {
+        return Err(EditError {
+            path: scene.to_owned(),
+            message: "not a scene folder (no such directory)".into(),
+        });
+    }
+    let _lock = scene::output::lock_folder_of(&path)
+        .map_err(|e| err(format!("cannot lock its folder: {e}")))?;
+    let mut file: Value = if path.exists() {
+        read_file(&path).map_err(&err)?
+    } else if matches!(edit, ObjectEdit::Add { .. }) {
+        empty_file()
+    } else {
+        return Err(err(
+            "no objects yet; `mklandmarks object propose` or `object add` makes the file".into(),
+        ));
+    };
+    let lm_path = scene.join(crate::file::FILE_NAME);
+    let marks = if lm_path.exists() {
+        Some(Landmarks::read(&lm_path).map_err(|e| EditError {
+            path: lm_path.clone(),
+            message: e.to_string(),
+        })?)
+    } else {
+        None
+    };
+    let id = apply(&mut file, marks.as_ref(), edit).map_err(&err)?;
     scene::output::write_json(&path, &file).map_err(|e| err(format!("cannot write: {e}")))?;
     Ok(id)
 }

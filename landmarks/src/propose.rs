@@ -294,49 +294,72 @@ fn split_touching(width: usize, height: usize, segment: &[usize], erosion: f64) 
     parts
 }
 
+/// Per grid cell of one level: the floor under an object and the highest
+/// object surface (NaN: no object there).
+pub struct ObjectSurfaces {
+    pub floor: Vec<f64>,
+    pub top: Vec<f64>,
+}
+
+/// [`ObjectSurfaces`] of every level of `nav`, in its order: what proposals
+/// are cut from, and what a box drawn on the annotation page takes its
+/// height from.
+pub fn object_surfaces(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<ObjectSurfaces> {
+    let (starts, pieces) = nav::surface_columns(mesh, nav);
+    let cells = nav.width * nav.height;
+    nav.levels
+        .iter()
+        .map(|level| {
+            // The grid's floor is the free surface an agent could stand on,
+            // which is a bed's or a table's top where the floor under it is
+            // covered: higher than an object's least height above the
+            // level, the level's own height is the floor.
+            let floor: Vec<f64> = (0..cells)
+                .map(|i| {
+                    let f = level.floor[i] as f64;
+                    if f.is_nan() || f > level.height + params.min_height {
+                        level.height
+                    } else {
+                        f
+                    }
+                })
+                .collect();
+            let top = (0..cells)
+                .map(|i| {
+                    let f = floor[i];
+                    let (lo_band, wall) = (f + params.min_height, f + params.wall_height);
+                    let column = &pieces[starts[i]..starts[i + 1]];
+                    // Inside the building: something over the cell (a
+                    // ceiling, within a storey of any height).
+                    let ceiling = column
+                        .iter()
+                        .any(|p| p.lo as f64 >= wall && (p.lo as f64) < f + 5.0);
+                    let crosses = column
+                        .iter()
+                        .any(|p| (p.lo as f64) < wall && p.hi as f64 >= wall);
+                    if !ceiling || crosses {
+                        return f64::NAN;
+                    }
+                    column
+                        .iter()
+                        .filter(|p| (p.hi as f64) > lo_band && (p.lo as f64) < wall)
+                        .map(|p| (p.hi as f64).min(wall))
+                        .fold(f64::NAN, f64::max)
+                })
+                .collect();
+            ObjectSurfaces { floor, top }
+        })
+        .collect()
+}
+
 /// Proposals over every level of `nav` (built from `mesh`), in level
 /// order, then by position (plan x, then z) of their centres.
 pub fn propose(mesh: &Mesh, nav: &NavGrid, params: &ProposeParams) -> Vec<Proposal> {
-    let (starts, pieces) = nav::surface_columns(mesh, nav);
     let (w, h, cell) = (nav.width, nav.height, nav.cell);
     let mut out = Vec::new();
-    for level in &nav.levels {
-        // The grid's floor is the free surface an agent could stand on, which
-        // is a bed's or a table's top where the floor under it is covered:
-        // higher than an object's least height above the level, the
-        // level's own height is the floor.
-        let floor_at = |i: usize| {
-            let f = level.floor[i] as f64;
-            if f.is_nan() || f > level.height + params.min_height {
-                level.height
-            } else {
-                f
-            }
-        };
-        // Per cell: the highest object surface (NaN: no object there).
-        let top: Vec<f64> = (0..w * h)
-            .map(|i| {
-                let f = floor_at(i);
-                let (lo_band, wall) = (f + params.min_height, f + params.wall_height);
-                let column = &pieces[starts[i]..starts[i + 1]];
-                // Inside the building: something over the cell (a ceiling,
-                // within a storey of any height).
-                let ceiling = column
-                    .iter()
-                    .any(|p| p.lo as f64 >= wall && (p.lo as f64) < f + 5.0);
-                let crosses = column
-                    .iter()
-                    .any(|p| (p.lo as f64) < wall && p.hi as f64 >= wall);
-                if !ceiling || crosses {
-                    return f64::NAN;
-                }
-                column
-                    .iter()
-                    .filter(|p| (p.hi as f64) > lo_band && (p.lo as f64) < wall)
-                    .map(|p| (p.hi as f64).min(wall))
-                    .fold(f64::NAN, f64::max)
-            })
-            .collect();
+    for (level, surfaces) in nav.levels.iter().zip(object_surfaces(mesh, nav, params)) {
+        let ObjectSurfaces { floor, top } = surfaces;
+        let floor_at = |i: usize| floor[i];
         let mask: Vec<bool> = top.iter().map(|t| !t.is_nan()).collect();
         let (label, sizes) = nav::components(w, h, &mask, |_, _| true);
         let mut segments = vec![Vec::new(); sizes.len()];

@@ -674,3 +674,246 @@ fn bad_folders_are_refused_before_serving() {
     assert!(err.contains("cannot listen on 127.0.0.1:"), "{err}");
     assert!(!scene.join("landmarks.json").exists(), "nothing written");
 }
+
+fn object(state: &Value, id: u64) -> &Value {
+    state["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|o| o["id"] == id)
+        .unwrap_or_else(|| panic!("no object {id} in the page's state"))
+}
+
+/// The objects layer: labels, reshapes, drawn boxes and deletions from the
+/// page write the same objects.json as the same edits from the command
+/// line; a drawn box takes its height from the mesh under it; a stale edit
+/// is a conflict and a drawn box whose id was taken meanwhile is renumbered.
+#[test]
+fn object_edits_equal_the_command_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = annotated_scene(dir.path(), 2, 6);
+    let twin = dir.path().join("twin");
+    std::fs::create_dir(&twin).unwrap();
+    for f in ["mesh.glb", "objects.json", "landmarks.json"] {
+        std::fs::copy(scene.join(f), twin.join(f)).unwrap();
+    }
+    let editor = Editor::open(&scene, None).unwrap();
+    let page = Page::new(&editor);
+    let (_, start) = page.call("GET", "/api/state", Value::Null);
+    let vocabulary = start["object_vocabulary"].as_array().unwrap();
+    assert_eq!((&vocabulary[0], vocabulary.len()), (&json!("chair"), 37));
+
+    // A box drawn over an object's footprint reaches from the floor to the
+    // object's top (the top of the truth mesh's object: its box's top); one
+    // over open floor is DRAWN_HEIGHT_M (0.8 m) high. Neither is kept
+    // (undone).
+    let truth = object(&start, 3);
+    let (cy, hy) = (
+        truth["center"][1].as_f64().unwrap(),
+        truth["half_extents"][1].as_f64().unwrap(),
+    );
+    let plan: Vec<[f64; 2]> = serde_json::from_value(truth["plan"].clone()).unwrap();
+    let lo = |k: usize| plan.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min) + 0.03;
+    let hi = |k: usize| plan.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max) - 0.03;
+    let footprint = 4.0
+        * truth["half_extents"][0].as_f64().unwrap()
+        * truth["half_extents"][2].as_f64().unwrap();
+    assert!(
+        ((hi(0) - lo(0) + 0.06) * (hi(1) - lo(1) + 0.06) - footprint).abs() < 1e-6,
+        "object 3's box is turned a multiple of 90° (its plan is its bounding rectangle)"
+    );
+    let (status, drawn) = page.edit(json!({"op": "object_add", "category": "chair", "level": 0,
+        "from": [lo(0), lo(1)], "to": [hi(0), hi(1)]}));
+    assert_eq!(status, 200, "{drawn}");
+    let d = object(&drawn, drawn["added_object"].as_u64().unwrap());
+    let (dy, dh) = (
+        d["center"][1].as_f64().unwrap(),
+        d["half_extents"][1].as_f64().unwrap(),
+    );
+    assert!(
+        (dy + dh - (cy + hy)).abs() < 0.01 && (dy - dh - (cy - hy)).abs() < 0.01,
+        "drawn box {:.3}–{:.3} m, object {:.3}–{:.3} m",
+        dy - dh,
+        dy + dh,
+        cy - hy,
+        cy + hy
+    );
+    assert_eq!(page.call("POST", "/api/undo", json!({})).0, 200);
+    let marks = Landmarks::read(&scene.join("landmarks.json")).unwrap();
+    let open = marks.rooms[0].navigable_center.unwrap();
+    let (_, drawn) = page.edit(json!({"op": "object_add", "category": "chair", "level": 0,
+        "from": [open[0] - 0.1, open[2] - 0.1], "to": [open[0] + 0.1, open[2] + 0.1]}));
+    let d = object(&drawn, drawn["added_object"].as_u64().unwrap());
+    assert!(
+        (2.0 * d["half_extents"][1].as_f64().unwrap() - 0.8).abs() < 1e-9,
+        "{d}"
+    );
+    assert_eq!(page.call("POST", "/api/undo", json!({})).0, 200);
+
+    let next_id = start["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["id"].as_u64().unwrap())
+        .max()
+        .unwrap()
+        + 1;
+    for (edit, expect) in [
+        (json!({"op": "object_set", "id": 0, "category": "Bed"}), 200),
+        (
+            json!({"op": "object_set", "id": 1, "center": [3.0, -2.0], "size": [0.6, 0.5], "yaw_deg": 30, "bottom": 0.0, "top": 0.9}),
+            200,
+        ),
+        (
+            json!({"op": "object_add", "category": "tv_monitor", "level": 0, "from": [1.2, 0.5], "to": [0.4, 0.8], "yaw_deg": -20, "bottom": 0.5, "top": 1.1}),
+            200,
+        ),
+        (json!({"op": "object_remove", "id": 2}), 200),
+        // Refused, nothing pending: a category outside the vocabulary, an
+        // object that does not exist, a box of no size.
+        (
+            json!({"op": "object_set", "id": 0, "category": "spaceship"}),
+            400,
+        ),
+        (json!({"op": "object_remove", "id": 999}), 400),
+        (
+            json!({"op": "object_set", "id": 0, "size": [0.0, 1.0]}),
+            400,
+        ),
+        (
+            json!({"op": "object_add", "category": "bed", "level": 0, "from": [1.0, 1.0], "to": [1.0, 2.0]}),
+            400,
+        ),
+        (json!({"op": "object_set", "id": 0, "top": -1.0}), 400),
+    ] {
+        let (status, reply) = page.edit(edit.clone());
+        assert_eq!(status, expect, "{edit} → {reply}");
+    }
+    assert_eq!(page.pending(), 4);
+    let before = std::fs::read(scene.join("objects.json")).unwrap();
+    let lm_before = std::fs::read(scene.join("landmarks.json")).unwrap();
+    let (status, saved) = page.call("POST", "/api/save", json!({}));
+    assert_eq!((status, saved["saved"].as_u64()), (200, Some(4)), "{saved}");
+    assert_ne!(std::fs::read(scene.join("objects.json")).unwrap(), before);
+    assert_eq!(
+        std::fs::read(scene.join("landmarks.json")).unwrap(),
+        lm_before,
+        "no room edits: landmarks.json not rewritten"
+    );
+    assert!(
+        saved["semantic"].is_null(),
+        "no scene.json: not a scan2scene folder"
+    );
+
+    let t = twin.to_str().unwrap();
+    for args in [
+        vec!["object", "set", t, "--id", "0", "--category", "bed"],
+        vec![
+            "object",
+            "set",
+            t,
+            "--id",
+            "1",
+            "--size",
+            "0.6,0.9,0.5",
+            "--yaw",
+            "30",
+        ],
+        vec!["object", "move", t, "--id", "1", "--to", "3,0.45,-2"],
+        vec![
+            "object",
+            "add",
+            t,
+            "--category",
+            "tv_monitor",
+            "--center",
+            "0.8,0.8,0.65",
+            "--size",
+            "0.8,0.6,0.3",
+            "--yaw",
+            "-20",
+        ],
+        vec!["object", "remove", t, "--id", "2"],
+    ] {
+        let o = mklandmarks(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(
+        String::from_utf8(std::fs::read(scene.join("objects.json")).unwrap()).unwrap(),
+        String::from_utf8(std::fs::read(twin.join("objects.json")).unwrap()).unwrap()
+    );
+    let (_, after) = page.call("GET", "/api/state", Value::Null);
+    let tv = object(&after, next_id);
+    assert_eq!(
+        (&tv["category"], &tv["source"], &tv["yaw_deg"]),
+        (&json!("tv_monitor"), &json!("annotated"), &json!(-20.0))
+    );
+    assert_eq!(tv["plan"].as_array().unwrap().len(), 4, "{tv}");
+
+    // Meanwhile on the command line: object 0 is removed and a box of its
+    // own takes the next id. The page's stale edit of object 0 is a
+    // conflict until undone; its drawn box is renumbered and later edits
+    // follow it.
+    let (_, drawn) = page.edit(json!({"op": "object_add", "category": "bed", "level": 0,
+        "from": [0.0, 0.0], "to": [1.0, 2.0], "bottom": 0.0, "top": 0.5}));
+    let mine = drawn["added_object"].as_u64().unwrap();
+    assert_eq!(mine, next_id + 1);
+    assert_eq!(
+        page.edit(json!({"op": "object_set", "id": mine, "yaw_deg": 90}))
+            .0,
+        200
+    );
+    assert_eq!(
+        page.edit(json!({"op": "object_set", "id": 0, "category": "sofa"}))
+            .0,
+        200
+    );
+    let s = scene.to_str().unwrap();
+    for args in [
+        vec![
+            "object",
+            "add",
+            s,
+            "--category",
+            "plant",
+            "--center",
+            "2,0.3,2",
+            "--size",
+            "0.3,0.6,0.3",
+        ],
+        vec!["object", "remove", s, "--id", "0"],
+    ] {
+        assert!(mklandmarks(&args).status.success());
+    }
+    let on_disk = std::fs::read(scene.join("objects.json")).unwrap();
+    let (_, state) = page.call("GET", "/api/state", Value::Null);
+    let conflict = state["conflict"].as_str().unwrap();
+    assert!(
+        conflict.contains("objects.json changed on disk: unsaved edit 3 (object 0 → sofa) no longer applies: no object with id 0"),
+        "{conflict}"
+    );
+    assert_eq!(page.call("POST", "/api/save", json!({})).0, 409);
+    assert_eq!(std::fs::read(scene.join("objects.json")).unwrap(), on_disk);
+    assert_eq!(page.call("POST", "/api/undo", json!({})).0, 200);
+    let (status, saved) = page.call("POST", "/api/save", json!({}));
+    assert_eq!(status, 200, "{saved}");
+    let file: Value =
+        serde_json::from_slice(&std::fs::read(scene.join("objects.json")).unwrap()).unwrap();
+    let by_id = |id: u64| {
+        file["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|o| o["id"] == id)
+            .cloned()
+    };
+    assert_eq!(by_id(next_id + 1).unwrap()["category"], "plant");
+    let bed = by_id(next_id + 2).expect("the page's box, renumbered");
+    assert_eq!(bed["category"], "bed");
+    // Turned a quarter about +y by the edit that followed it.
+    let q = bed["obb"]["rotation_xyzw"].as_array().unwrap();
+    assert!(
+        (q[1].as_f64().unwrap() - 0.5f64.sqrt()).abs() < 1e-6,
+        "{q:?}"
+    );
+}

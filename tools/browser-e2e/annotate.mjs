@@ -7,10 +7,10 @@
 //   node annotate.mjs MKLANDMARKS SCENE_DIR [SCREENSHOT.png]
 //
 // Exits non-zero with a message on the first failed check.
-import { chromium } from "playwright-core";
-import { spawn, execFileSync } from "node:child_process";
+import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
+import { check, startServer, launchBrowser, openPage, pending as pendingEdits, pointIn as pointInRoom, drag } from "./page.mjs";
 
 const [bin, scene, screenshot] = process.argv.slice(2);
 if (!bin || !scene) {
@@ -19,99 +19,19 @@ if (!bin || !scene) {
 }
 const file = path.join(scene, "landmarks.json");
 const read = () => JSON.parse(fs.readFileSync(file, "utf8"));
-function check(ok, what) {
-  if (!ok) throw new Error(`check failed: ${what}`);
-}
 
-const server = spawn(bin, ["serve", scene, "--port", "0"], { stdio: ["ignore", "pipe", "inherit"] });
-const url = await new Promise((resolve, reject) => {
-  let out = "";
-  server.stdout.on("data", (d) => {
-    out += d;
-    const m = out.match(/http:\/\/127\.0\.0\.1:\d+\//);
-    if (m) resolve(m[0]);
-  });
-  server.on("error", (e) => reject(new Error(`cannot start ${bin}: ${e.message}`)));
-  server.on("exit", (code) => reject(new Error(`mklandmarks serve exited with ${code}`)));
-  setTimeout(() => reject(new Error("mklandmarks serve printed no address in 60 s")), 60000);
-});
-
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-  ],
-});
+const { server, url } = await startServer(bin, scene);
+const browser = await launchBrowser();
 let failed = null;
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-  const problems = [];
-  page.on("pageerror", (e) => problems.push(`page error: ${e.message}`));
-  page.on("console", (m) => m.type() === "error" && problems.push(`console error: ${m.text()}`));
-  page.on("request", (r) => !r.url().startsWith(url) && problems.push(`request outside the server: ${r.url()}`));
-
   const before = read();
   const onLevel0 = before.rooms.filter((r) => r.level === 0 && r.polygon.length >= 3);
   check(onLevel0.length >= 3, `at least 3 rooms with outlines on level 0 (have ${onLevel0.length})`);
   const [a, b, c] = onLevel0;
-  await page.goto(url);
+  const { page, problems } = await openPage(browser, url);
   await page.waitForSelector(`#centre-${a.id}`);
-  const pending = async (n) => {
-    await page.waitForFunction((n) => document.querySelectorAll("#pending li").length === n, n, { timeout: 10000 });
-  };
-
-  // A screen point inside `room` that the page's hit testing gives to its
-  // outline (not a centre marker, label or object); with `open`, one whose
-  // map cell and the cells 3 around it are navigable floor in the level's
-  // map image (decoded here, in the browser), placed on that cell's centre.
-  const pointIn = (room, open) =>
-    page.evaluate(
-      async ([room, open]) => {
-        const svg = document.getElementById("map");
-        const ctm = svg.getScreenCTM();
-        let navigable = null;
-        if (open) {
-          const img = new Image();
-          img.src = document.getElementById("map-image").getAttribute("href");
-          await img.decode();
-          const canvas = document.createElement("canvas");
-          [canvas.width, canvas.height] = [img.width, img.height];
-          const ctx = canvas.getContext("2d");
-          ctx.drawImage(img, 0, 0);
-          const px = ctx.getImageData(0, 0, img.width, img.height).data;
-          navigable = (x, y) =>
-            x >= 0 && y >= 0 && x < img.width && y < img.height && px[4 * (y * img.width + x)] === 196;
-        }
-        const poly = document.getElementById(`room-${room}`);
-        const pts = [...poly.points];
-        const cx = pts.reduce((s, p) => s + p.x, 0) / pts.length;
-        const cy = pts.reduce((s, p) => s + p.y, 0) / pts.length;
-        for (const f of [0.3, 0.5, 0.15, 0.7]) {
-          for (const p of pts) {
-            let u = cx + (p.x - cx) * f;
-            let v = cy + (p.y - cy) * f;
-            if (open) {
-              const [i, j] = [Math.floor(u), Math.floor(v)];
-              let clear = true;
-              for (let dy = -3; dy <= 3; dy++) for (let dx = -3; dx <= 3; dx++) clear &&= navigable(i + dx, j + dy);
-              if (!clear) continue;
-              [u, v] = [i + 0.5, j + 0.5];
-            }
-            const x = ctm.a * u + ctm.c * v + ctm.e;
-            const y = ctm.b * u + ctm.d * v + ctm.f;
-            if (document.elementFromPoint(x, y)?.id === `room-${room}`) return { screen: [x, y], map: [u, v] };
-          }
-        }
-        return null;
-      },
-      [room, !!open]
-    );
+  const pending = (n) => pendingEdits(page, n);
+  const pointIn = (room, open) => pointInRoom(page, room, open ? 3 : 0);
 
   // 1. Click room a on the map: it is selected, its type shown.
   const pa = (await pointIn(a.id))?.screen;
@@ -132,10 +52,7 @@ try {
   const target = await pointIn(c.id, true);
   check(target !== null, `room ${c.id} has open navigable floor under its outline`);
   const to = target.screen;
-  await page.mouse.move(from.x + from.width / 2, from.y + from.height / 2);
-  await page.mouse.down();
-  await page.mouse.move(to[0], to[1], { steps: 12 });
-  await page.mouse.up();
+  await drag(page, [from.x + from.width / 2, from.y + from.height / 2], to);
   await pending(2);
 
   // 4. Add a closet inside room a.

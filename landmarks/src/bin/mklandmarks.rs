@@ -94,8 +94,10 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// A room-annotation page for the scene in the browser: select, retype,
-    /// move, add and delete rooms, undo, save to landmarks.json.
+    /// An annotation page for the scene in the browser: select, retype,
+    /// move, add and delete rooms; label, draw, move, resize, turn and
+    /// delete object boxes; undo; save to landmarks.json and objects.json
+    /// (and the semantic files of a folder scan2scene built).
     Serve {
         scene: PathBuf,
         /// Port (0: any free one; the address is printed).
@@ -494,17 +496,17 @@ fn edit(scene: &Path, json: bool, f: impl FnOnce(&mut Landmarks) -> Result<Strin
 fn serve_command(scene: &Path, port: u16, bind: std::net::IpAddr, agent: &BodyArgs) -> Result<()> {
     let editor = landmarks::serve::Editor::open(scene, agent.given()?)?;
     if !bind.is_loopback() {
-        eprintln!("warning: listening on {bind}: anyone who can reach it can edit the landmarks");
+        eprintln!("warning: listening on {bind}: anyone who can reach it can edit the landmarks and objects");
     }
-    let path = editor.landmarks_path().to_owned();
+    let folder = scene.to_owned();
     landmarks::serve::serve(
         std::sync::Arc::new(editor),
         std::net::SocketAddr::new(bind, port),
         |addr| {
             let host = landmarks::serve::own_hosts(addr).remove(0);
             println!(
-                "serving http://{host}/ (editing {}; Ctrl+C stops)",
-                path.display()
+                "serving http://{host}/ (editing landmarks.json and objects.json of {}; Ctrl+C stops)",
+                folder.display()
             );
             use std::io::Write;
             let _ = std::io::stdout().flush();

@@ -16,10 +16,14 @@
 //! holds the folder lock that the command line's edits take as well, and
 //! writes through a temporary file and a rename.
 
-use crate::auto::{self, AutoParams, SceneObject};
+mod object_layer;
+
+use crate::auto::{self, AutoParams};
 use crate::body::Body;
 use crate::file::{self, EditError, Landmarks};
 use crate::nav::NavGrid;
+use crate::object_edit::{self, ObjectEdit};
+use crate::propose::{self, ObjectSurfaces};
 use scene::vocab;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -64,6 +68,34 @@ pub enum Edit {
     Remove {
         room: u32,
     },
+    /// A box drawn on the map of `level` (a level index): the plan
+    /// rectangle between two opposite corners (scene x, z), turned by
+    /// `yaw_deg` about its centre; from the floor to the highest surface of
+    /// the mesh under it unless `bottom`/`top` (scene y) say otherwise.
+    ObjectAdd {
+        category: String,
+        level: usize,
+        from: [f64; 2],
+        to: [f64; 2],
+        #[serde(default)]
+        yaw_deg: f64,
+        bottom: Option<f64>,
+        top: Option<f64>,
+    },
+    /// Any of an object's category, plan centre (scene x, z), plan size
+    /// (along its own x, z), turn and height range; what is not given stays.
+    ObjectSet {
+        id: u32,
+        category: Option<String>,
+        center: Option<[f64; 2]>,
+        size: Option<[f64; 2]>,
+        yaw_deg: Option<f64>,
+        bottom: Option<f64>,
+        top: Option<f64>,
+    },
+    ObjectRemove {
+        id: u32,
+    },
 }
 
 impl Edit {
@@ -72,17 +104,50 @@ impl Edit {
     /// is applied to.
     pub fn parse(body: &[u8]) -> Result<Edit, String> {
         let edit: Edit = serde_json::from_slice(body).map_err(|e| format!("not an edit: {e}"))?;
-        let point = match &edit {
-            Edit::Move { to, .. } => Some(to),
-            Edit::Add { at, .. } => Some(at),
-            _ => None,
+        let numbers: Vec<f64> = match &edit {
+            Edit::Move { to, .. } => to.to_vec(),
+            Edit::Add { at, .. } => at.to_vec(),
+            Edit::ObjectAdd {
+                from,
+                to,
+                yaw_deg,
+                bottom,
+                top,
+                ..
+            } => [from.as_slice(), to, &[*yaw_deg]]
+                .concat()
+                .into_iter()
+                .chain(bottom.iter().chain(top).copied())
+                .collect(),
+            Edit::ObjectSet {
+                center,
+                size,
+                yaw_deg,
+                bottom,
+                top,
+                ..
+            } => center
+                .iter()
+                .chain(size)
+                .flatten()
+                .chain(yaw_deg.iter().chain(bottom).chain(top))
+                .copied()
+                .collect(),
+            _ => Vec::new(),
         };
-        if point.is_some_and(|p| !p.iter().all(|v| v.is_finite())) {
+        if !numbers.iter().all(|v| v.is_finite()) {
             return Err("a coordinate is not a finite number".into());
         }
         match &edit {
             Edit::SetType { room_type, .. } | Edit::Add { room_type, .. } => {
                 file::room_type(room_type).map_err(|e| e.to_string())?;
+            }
+            Edit::ObjectAdd { category, .. }
+            | Edit::ObjectSet {
+                category: Some(category),
+                ..
+            } => {
+                object_edit::check_category(category)?;
             }
             _ => {}
         }
@@ -99,21 +164,43 @@ impl Edit {
                 room_type, level, ..
             } => format!("add a {room_type} on level {level}"),
             Edit::Remove { room } => format!("delete room {room}"),
+            Edit::ObjectAdd {
+                category, level, ..
+            } => format!("draw a {category} on level {level}"),
+            Edit::ObjectSet { id, category, .. } => match category {
+                Some(c) => format!("object {id} → {c}"),
+                None => format!("reshape object {id}"),
+            },
+            Edit::ObjectRemove { id } => format!("delete object {id}"),
         }
+    }
+
+    fn is_object_edit(&self) -> bool {
+        matches!(
+            self,
+            Edit::ObjectAdd { .. } | Edit::ObjectSet { .. } | Edit::ObjectRemove { .. }
+        )
     }
 }
 
-/// An accepted edit and, for an add, the id its room had when accepted
-/// (later edits name it by that id).
+/// An accepted edit and, for an add, the id its room or object had when
+/// accepted (later edits name it by that id).
 #[derive(Clone, Debug)]
 struct Accepted {
     edit: Edit,
     added_id: Option<u32>,
 }
 
+/// What is on disk: landmarks.json (or the automatic rooms) and
+/// objects.json (`None`: no file yet).
+struct Base {
+    marks: Landmarks,
+    objects: Option<Value>,
+}
+
 /// The edits applied to a base: the draft, or where they stopped applying.
 struct Draft {
-    marks: Landmarks,
+    base: Base,
     conflict: Option<String>,
 }
 
@@ -122,7 +209,8 @@ pub struct Editor {
     folder: PathBuf,
     path: PathBuf,
     nav: NavGrid,
-    objects: Vec<SceneObject>,
+    /// Per level, the mesh's object surfaces (a drawn box's height).
+    surfaces: Vec<ObjectSurfaces>,
     /// What `mklandmarks auto` would write, for a folder without a file yet.
     auto_base: Landmarks,
     maps: Vec<Vec<u8>>,
@@ -197,11 +285,12 @@ impl Editor {
         let maps = (0..result.nav.levels.len())
             .map(|k| map_png(&result.nav, k))
             .collect();
+        let surfaces = propose::object_surfaces(&mesh, &result.nav, &Default::default());
         Ok(Editor {
             folder: folder.to_owned(),
             path,
             nav: result.nav,
-            objects,
+            surfaces,
             auto_base,
             maps,
             pending: Mutex::new(Vec::new()),
@@ -212,12 +301,28 @@ impl Editor {
         &self.path
     }
 
-    fn read_base(&self) -> Result<Landmarks, ServeError> {
-        if self.path.exists() {
-            Ok(Landmarks::read(&self.path)?)
+    fn objects_path(&self) -> PathBuf {
+        self.folder.join(scene::folder::OBJECTS)
+    }
+
+    fn read_base(&self) -> Result<Base, ServeError> {
+        let marks = if self.path.exists() {
+            Landmarks::read(&self.path)?
         } else {
-            Ok(self.auto_base.clone())
-        }
+            self.auto_base.clone()
+        };
+        let objects_path = self.objects_path();
+        let objects = if objects_path.exists() {
+            Some(
+                object_edit::read_file(&objects_path).map_err(|message| ServeError::File {
+                    path: objects_path,
+                    message,
+                })?,
+            )
+        } else {
+            None
+        };
+        Ok(Base { marks, objects })
     }
 
     /// The nearest navigable cell of `level` within [`SNAP_REACH_M`] of
@@ -278,9 +383,67 @@ impl Editor {
         Ok((at, l.island[i] == 0))
     }
 
-    /// Apply one edit to `marks`; for an add, the new room's id.
-    fn apply(&self, marks: &mut Landmarks, edit: &Edit) -> Result<Option<u32>, String> {
+    /// Apply one edit; for an add, the new room's or object's id. An
+    /// object edit that fails leaves `base` as it was.
+    fn apply(&self, base: &mut Base, edit: &Edit) -> Result<Option<u32>, String> {
         let err = |e: EditError| e.to_string();
+        let marks = &mut base.marks;
+        let object_edits = match edit {
+            Edit::ObjectAdd {
+                category,
+                level,
+                from,
+                to,
+                yaw_deg,
+                bottom,
+                top,
+            } => {
+                let k = self
+                    .nav
+                    .levels
+                    .iter()
+                    .position(|l| l.index == *level)
+                    .ok_or_else(|| format!("no level {level}"))?;
+                let plan = object_layer::Plan {
+                    center: [(from[0] + to[0]) / 2.0, (from[1] + to[1]) / 2.0],
+                    size: [(to[0] - from[0]).abs(), (to[1] - from[1]).abs()],
+                    yaw_deg: *yaw_deg,
+                };
+                let under = object_layer::height_under(&self.nav, &self.surfaces[k], k, &plan);
+                let range = [bottom.unwrap_or(under[0]), top.unwrap_or(under[1])];
+                vec![object_layer::add_edit(category, &plan, range)?]
+            }
+            Edit::ObjectSet {
+                id,
+                category,
+                center,
+                size,
+                yaw_deg,
+                bottom,
+                top,
+            } => {
+                let file = base.objects.as_ref().ok_or("no objects.json yet")?;
+                object_layer::set_edits(
+                    file,
+                    *id,
+                    category.as_deref(),
+                    [*center, *size],
+                    *yaw_deg,
+                    [*bottom, *top],
+                )?
+            }
+            Edit::ObjectRemove { id } => vec![ObjectEdit::Remove { id: *id }],
+            _ => Vec::new(),
+        };
+        if !object_edits.is_empty() {
+            let mut file = base.objects.clone().unwrap_or_else(object_edit::empty_file);
+            let mut id = None;
+            for e in &object_edits {
+                id = Some(object_edit::apply(&mut file, Some(marks), e)?);
+            }
+            base.objects = Some(file);
+            return Ok(id.filter(|_| matches!(edit, Edit::ObjectAdd { .. })));
+        }
         match edit {
             Edit::SetType { room, room_type } => {
                 marks.set_type(*room, room_type).map_err(err)?;
@@ -309,6 +472,9 @@ impl Editor {
                 marks.remove(*room).map_err(err)?;
                 Ok(None)
             }
+            Edit::ObjectAdd { .. } | Edit::ObjectSet { .. } | Edit::ObjectRemove { .. } => {
+                unreachable!("handled above")
+            }
         }
     }
 
@@ -316,36 +482,46 @@ impl Editor {
     /// different from the one it had when accepted (the file changed
     /// meanwhile); the edits are then rewritten to the new id, so what they
     /// name always matches the draft the page was last shown.
-    fn draft(&self, mut base: Landmarks, edits: &mut [Accepted]) -> Draft {
-        let mut renamed: HashMap<u32, u32> = HashMap::new();
+    fn draft(&self, mut base: Base, edits: &mut [Accepted]) -> Draft {
+        // Rooms' and objects' ids, apart.
+        let mut renamed: [HashMap<u32, u32>; 2] = Default::default();
         for (k, a) in edits.iter_mut().enumerate() {
-            if let Edit::SetType { room, .. } | Edit::Move { room, .. } | Edit::Remove { room } =
-                &mut a.edit
+            let names = &mut renamed[a.edit.is_object_edit() as usize];
+            if let Edit::SetType { room: id, .. }
+            | Edit::Move { room: id, .. }
+            | Edit::Remove { room: id }
+            | Edit::ObjectSet { id, .. }
+            | Edit::ObjectRemove { id } = &mut a.edit
             {
-                *room = renamed.get(room).copied().unwrap_or(*room);
+                *id = names.get(id).copied().unwrap_or(*id);
             }
             match self.apply(&mut base, &a.edit) {
                 Ok(new_id) => {
                     if let (Some(was), Some(now)) = (a.added_id, new_id) {
-                        renamed.insert(was, now);
+                        names.insert(was, now);
                         a.added_id = Some(now);
                     }
                 }
                 Err(e) => {
+                    let file = if a.edit.is_object_edit() {
+                        self.objects_path()
+                    } else {
+                        self.path.clone()
+                    };
                     return Draft {
-                        marks: base,
+                        base,
                         conflict: Some(format!(
                             "{} changed on disk: unsaved edit {} ({}) no longer applies: {e}",
-                            self.path.display(),
+                            file.display(),
                             k + 1,
                             a.edit.describe()
                         )),
-                    }
+                    };
                 }
             }
         }
         Draft {
-            marks: base,
+            base,
             conflict: None,
         }
     }
@@ -357,12 +533,17 @@ impl Editor {
         if let Some(c) = draft.conflict {
             return Err(Reply::error(409, c));
         }
-        let mut marks = draft.marks;
+        let mut base = draft.base;
         let added_id = self
-            .apply(&mut marks, &edit)
+            .apply(&mut base, &edit)
             .map_err(|e| Reply::error(400, e))?;
+        let object = edit.is_object_edit();
         pending.push(Accepted { edit, added_id });
-        let mut state = self.state_of(&marks, &pending, None);
+        let mut state = self.state_of(&base, &pending, None);
+        if let (Some(id), true) = (added_id, object) {
+            state["added_object"] = json!(id);
+            return Ok(state);
+        }
         if let Some(id) = added_id {
             state["added"] = json!(id);
         }
@@ -377,8 +558,11 @@ impl Editor {
         self.current(&mut pending)
     }
 
-    /// Write the draft to `landmarks.json` (under the folder lock, through a
-    /// temporary file) and forget the edits.
+    /// Write the draft (under the folder lock, each file through a
+    /// temporary file) and forget the edits: `landmarks.json` when rooms
+    /// were edited or it does not exist yet, `objects.json` when objects
+    /// were, and then the semantic files of a folder `scan2scene build`
+    /// made, from the saved objects (what `scan2scene semantic` does).
     pub fn save(&self) -> Result<Value, Reply> {
         let mut pending = self.pending.lock().expect("edit lock");
         let _lock = scene::output::lock_folder_of(&self.path).map_err(|e| {
@@ -388,17 +572,37 @@ impl Editor {
         if let Some(c) = draft.conflict {
             return Err(Reply::error(409, c));
         }
-        draft
-            .marks
+        let base = draft.base;
+        base.marks
             .validate()
             .map_err(|e| Reply::error(500, format!("draft is invalid: {e}")))?;
-        draft.marks.write(&self.path).map_err(|e| {
-            Reply::error(500, format!("{}: cannot write: {e}", self.path.display()))
-        })?;
+        let rooms_edited = pending.iter().any(|a| !a.edit.is_object_edit());
+        let objects_edited = pending.iter().any(|a| a.edit.is_object_edit());
+        if rooms_edited || !self.path.exists() {
+            base.marks.write(&self.path).map_err(|e| {
+                Reply::error(500, format!("{}: cannot write: {e}", self.path.display()))
+            })?;
+        }
+        let mut semantic = Value::Null;
+        if let (true, Some(objects)) = (objects_edited, &base.objects) {
+            let path = self.objects_path();
+            scene::output::write_json(&path, objects)
+                .map_err(|e| Reply::error(500, format!("{}: cannot write: {e}", path.display())))?;
+            if self.folder.join(scene::folder::MANIFEST).is_file() {
+                let files = mesh::build::rewrite_semantics(&self.folder).map_err(|e| {
+                    Reply::error(
+                        500,
+                        format!("objects saved, semantic files not rewritten: {e}"),
+                    )
+                })?;
+                semantic = json!(files);
+            }
+        }
         let count = pending.len();
         pending.clear();
-        let mut state = self.state_of(&draft.marks, &pending, None);
+        let mut state = self.state_of(&base, &pending, None);
         state["saved"] = json!(count);
+        state["semantic"] = semantic;
         Ok(state)
     }
 
@@ -410,21 +614,12 @@ impl Editor {
 
     fn current(&self, pending: &mut [Accepted]) -> Result<Value, Reply> {
         let draft = self.draft(self.read_base().map_err(Reply::server)?, pending);
-        Ok(self.state_of(&draft.marks, pending, draft.conflict))
+        Ok(self.state_of(&draft.base, pending, draft.conflict))
     }
 
-    fn state_of(&self, marks: &Landmarks, pending: &[Accepted], conflict: Option<String>) -> Value {
+    fn state_of(&self, base: &Base, pending: &[Accepted], conflict: Option<String>) -> Value {
         let nav = &self.nav;
-        let objects: Vec<Value> = self
-            .objects
-            .iter()
-            .filter_map(|o| {
-                let level = nav.level_at(o.center[1])?.index;
-                Some(
-                    json!({"id": o.id, "category": o.category, "center": o.center, "level": level}),
-                )
-            })
-            .collect();
+        let marks = &base.marks;
         json!({
             "scene": self.folder.file_name().and_then(|n| n.to_str()).unwrap_or(""),
             "file": self.path,
@@ -432,9 +627,11 @@ impl Editor {
             "grid": {"origin": nav.origin, "cell": nav.cell, "width": nav.width, "height": nav.height},
             "levels": nav.levels.iter().map(|l| json!({"index": l.index, "height": auto::round_mm(l.height)})).collect::<Vec<_>>(),
             "vocabulary": vocab::room_types().collect::<Vec<_>>(),
+            "object_vocabulary": object_edit::categories().collect::<Vec<_>>(),
             "rooms": marks.rooms,
             "removed": marks.removed,
-            "objects": objects,
+            "objects": object_layer::page_objects(base.objects.as_ref(), nav),
+            "objects_file": self.objects_path(),
             "pending": pending.iter().map(|a| a.edit.describe()).collect::<Vec<_>>(),
             "conflict": conflict,
         })
