@@ -917,3 +917,32 @@ fn object_edits_equal_the_command_lines() {
         "{q:?}"
     );
 }
+
+/// A save whose semantic rewrite fails (scene.json broken meanwhile) still saves
+/// the objects and forgets the edits, so a retry cannot apply them twice;
+/// the failure is reported beside the saved state.
+#[test]
+fn a_failed_semantic_rewrite_does_not_keep_saved_edits() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = annotated_scene(dir.path(), 4, 4);
+    let editor = Editor::open(&scene, None).unwrap();
+    // Broken while the page is open.
+    std::fs::write(scene.join("scene.json"), "{}").unwrap();
+    let page = Page::new(&editor);
+    let (status, added) = page.edit(json!({"op": "object_add", "category": "bed", "level": 0,
+        "from": [0.0, 0.0], "to": [1.0, 2.0], "bottom": 0.0, "top": 0.5}));
+    assert_eq!(status, 200, "{added}");
+    let (status, saved) = page.call("POST", "/api/save", json!({}));
+    assert_eq!((status, saved["saved"].as_u64()), (200, Some(1)), "{saved}");
+    let message = saved["semantic_error"].as_str().unwrap();
+    assert!(
+        message.contains("semantic files not rewritten") && message.contains("scene.json"),
+        "{message}"
+    );
+    let written = std::fs::read(scene.join("objects.json")).unwrap();
+    let (_, again) = page.call("POST", "/api/save", json!({}));
+    assert_eq!(again["saved"].as_u64(), Some(0), "{again}");
+    assert_eq!(std::fs::read(scene.join("objects.json")).unwrap(), written);
+    let beds = object(&again, added["added_object"].as_u64().unwrap());
+    assert_eq!(beds["category"], "bed");
+}

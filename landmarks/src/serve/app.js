@@ -352,11 +352,13 @@ function setDrawing(on) {
   $("map").classList.toggle("drawing", on);
 }
 
-function save() {
-  return post("/api/save", {}, (s) => {
+async function save() {
+  const s = await post("/api/save", {}, (s) => {
     const what = `saved ${s.saved} edit${s.saved === 1 ? "" : "s"}`;
     return s.semantic ? `${what}; semantic files rewritten (${s.semantic.objects} objects)` : `${what} to ${s.file}`;
   });
+  if (s && s.semantic_error) status(s.semantic_error, true);
+  return s;
 }
 
 function objectEdit(fields) {

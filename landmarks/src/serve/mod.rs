@@ -1,12 +1,15 @@
-//! `mklandmarks serve`: a room-annotation page for one scene folder.
+//! `mklandmarks serve`: an annotation page (rooms and objects) for one
+//! scene folder.
 //!
 //! The server holds the list of unsaved edits; what the page shows is always
-//! that list applied, in order, to the `landmarks.json` on disk (re-read on
-//! every request, so a concurrent `mklandmarks set` shows up and a stale
-//! edit is reported as a conflict instead of being written over it). Edits go
-//! through the same `Landmarks` methods as the command line, so they are
-//! hand edits that a rerun of `mklandmarks auto` keeps. Moved and added
-//! centres snap to the nearest navigable cell of their level.
+//! that list applied, in order, to the `landmarks.json` and `objects.json`
+//! on disk (re-read on every request, so a concurrent `mklandmarks set` or
+//! `object set` shows up and a stale edit is reported as a conflict instead
+//! of being written over it). Edits go through the same `Landmarks` methods
+//! and `object_edit::apply` as the command line, so room edits are hand
+//! edits that a rerun of `mklandmarks auto` keeps and object edits are the
+//! command line's bytes. Moved and added centres snap to the nearest
+//! navigable cell of their level.
 //!
 //! Safety: the HTTP layer ([`handle`]) is a pure function of the request, so
 //! it is tested (and fuzzed) without sockets. It answers only requests whose
@@ -583,26 +586,30 @@ impl Editor {
                 Reply::error(500, format!("{}: cannot write: {e}", self.path.display()))
             })?;
         }
-        let mut semantic = Value::Null;
-        if let (true, Some(objects)) = (objects_edited, &base.objects) {
+        let objects = base.objects.as_ref().filter(|_| objects_edited);
+        if let Some(objects) = objects {
             let path = self.objects_path();
             scene::output::write_json(&path, objects)
                 .map_err(|e| Reply::error(500, format!("{}: cannot write: {e}", path.display())))?;
-            if self.folder.join(scene::folder::MANIFEST).is_file() {
-                let files = mesh::build::rewrite_semantics(&self.folder).map_err(|e| {
-                    Reply::error(
-                        500,
-                        format!("objects saved, semantic files not rewritten: {e}"),
-                    )
-                })?;
-                semantic = json!(files);
-            }
         }
+        // Saved: the edits are in the files now (a retry must not apply
+        // them twice), whatever happens to the semantic files.
         let count = pending.len();
         pending.clear();
         let mut state = self.state_of(&base, &pending, None);
         state["saved"] = json!(count);
-        state["semantic"] = semantic;
+        state["semantic"] = Value::Null;
+        if objects.is_some() && self.folder.join(scene::folder::MANIFEST).is_file() {
+            match mesh::build::rewrite_semantics(&self.folder) {
+                Ok(files) => state["semantic"] = json!(files),
+                Err(e) => {
+                    state["semantic_error"] = json!(format!(
+                        "objects saved, semantic files not rewritten (run `scan2scene semantic {}`): {e}",
+                        self.folder.display()
+                    ))
+                }
+            }
+        }
         Ok(state)
     }
 
