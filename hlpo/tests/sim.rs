@@ -116,6 +116,45 @@ fn a_blocked_step_is_a_collision_without_sliding() {
     assert!((env.position[2] - 2.25).abs() < 1e-9, "{:?}", env.position);
 }
 
+/// A step that leaves the pose as it was sees the frames it saw (kept, not
+/// rendered again): the same as a fresh render from that pose; a turn
+/// renders anew.
+#[test]
+fn a_blocked_step_sees_what_a_fresh_render_sees() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = SimConfig {
+        sensors: SensorSuite::objectnav(64, 48, 0.88),
+        ..Default::default()
+    };
+    let mut env = room_env(dir.path(), [0.3, 0.0, 2.0], FRAC_PI_2, config);
+    let fresh = |env: &Env| {
+        sim::sensors::observe(
+            &env.scene,
+            &env.config.sensors,
+            env.position,
+            env.yaw,
+            env.pitch,
+            &env.episode.object_category,
+        )
+    };
+    let same = |a: &sim::sensors::Observation, b: &sim::sensors::Observation| {
+        a.depth == b.depth
+            && a.rgb == b.rgb
+            && a.semantic == b.semantic
+            && a.goal_mask == b.goal_mask
+    };
+    let before = env.observe();
+    assert!(before.depth.is_some() && before.rgb.is_some() && before.semantic.is_some());
+    env.step(Action::MoveForward);
+    assert!(env.last_collided);
+    let blocked = env.observe();
+    assert!(same(&blocked, &fresh(&env)) && same(&blocked, &before));
+    env.step(Action::TurnLeft);
+    let turned = env.observe();
+    assert!(same(&turned, &fresh(&env)));
+    assert!(!same(&turned, &before), "a turn sees something else");
+}
+
 #[test]
 fn cameras_see_planar_depth_colours_and_instances() {
     let dir = tempfile::tempdir().unwrap();

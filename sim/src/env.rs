@@ -240,6 +240,20 @@ pub struct Env {
     pub last_collided: bool,
     /// Positions after every step, the start first.
     pub trajectory: Vec<[f64; 3]>,
+    /// The last frames rendered and the pose they were rendered from: a
+    /// step that did not move the agent (a blocked forward) sees them again.
+    last_render: std::sync::Mutex<Option<(RenderKey, Observation)>>,
+}
+
+/// What a render depends on: the scene and the sensors (their addresses)
+/// and the pose (bit for bit).
+#[derive(Clone, Copy, PartialEq)]
+struct RenderKey {
+    scene: usize,
+    config: usize,
+    position: [u64; 3],
+    yaw: u64,
+    pitch: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -285,6 +299,7 @@ impl Env {
             last_collided: false,
             trajectory: vec![p],
             episode,
+            last_render: std::sync::Mutex::new(None),
         };
         env.distance = env.goal.at(&env.scene, p);
         if !env.distance.is_finite() {
@@ -447,14 +462,30 @@ impl Env {
         } else {
             &self.config.sensors
         };
-        let mut obs = sensors::observe(
-            &self.scene,
-            suite,
-            self.position,
-            self.yaw,
-            self.pitch,
-            &self.episode.object_category,
-        );
+        let key = RenderKey {
+            scene: Arc::as_ptr(&self.scene) as usize,
+            config: Arc::as_ptr(&self.config) as usize,
+            position: self.position.map(f64::to_bits),
+            yaw: self.yaw.to_bits(),
+            pitch: self.pitch.to_bits(),
+        };
+        let mut last = self.last_render.lock().expect("not poisoned");
+        let mut obs = match last.as_ref() {
+            Some((k, frames)) if *k == key => frames.clone(),
+            _ => {
+                let frames = sensors::observe(
+                    &self.scene,
+                    suite,
+                    self.position,
+                    self.yaw,
+                    self.pitch,
+                    &self.episode.object_category,
+                );
+                *last = Some((key, frames.clone()));
+                frames
+            }
+        };
+        drop(last);
         let g = gps(
             self.episode.start_position,
             self.episode.start_rotation,
