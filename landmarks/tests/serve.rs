@@ -29,6 +29,17 @@ fn annotated_scene(dir: &Path, seed: u64, rooms: usize) -> std::path::PathBuf {
     scene
 }
 
+/// A copy of `scene`'s mesh, objects and landmarks in `dir/twin`, for the
+/// command line to make the page's edits on.
+fn twin_of(scene: &Path, dir: &Path) -> std::path::PathBuf {
+    let twin = dir.join("twin");
+    std::fs::create_dir(&twin).unwrap();
+    for f in ["mesh.glb", "objects.json", "landmarks.json"] {
+        std::fs::copy(scene.join(f), twin.join(f)).unwrap();
+    }
+    twin
+}
+
 struct Page<'a> {
     editor: &'a Editor,
     hosts: Vec<String>,
@@ -326,11 +337,7 @@ fn centres_snap_to_the_nearest_navigable_cell() {
 fn saves_equal_the_command_lines_edits() {
     let dir = tempfile::tempdir().unwrap();
     let scene = annotated_scene(dir.path(), 2, 6);
-    let twin = dir.path().join("twin");
-    std::fs::create_dir(&twin).unwrap();
-    for f in ["mesh.glb", "objects.json", "landmarks.json"] {
-        std::fs::copy(scene.join(f), twin.join(f)).unwrap();
-    }
+    let twin = twin_of(&scene, dir.path());
     let editor = Editor::open(&scene, None).unwrap();
     let page = Page::new(&editor);
     for edit in [
@@ -692,11 +699,7 @@ fn object(state: &Value, id: u64) -> &Value {
 fn object_edits_equal_the_command_lines() {
     let dir = tempfile::tempdir().unwrap();
     let scene = annotated_scene(dir.path(), 2, 6);
-    let twin = dir.path().join("twin");
-    std::fs::create_dir(&twin).unwrap();
-    for f in ["mesh.glb", "objects.json", "landmarks.json"] {
-        std::fs::copy(scene.join(f), twin.join(f)).unwrap();
-    }
+    let twin = twin_of(&scene, dir.path());
     let editor = Editor::open(&scene, None).unwrap();
     let page = Page::new(&editor);
     let (_, start) = page.call("GET", "/api/state", Value::Null);

@@ -10,7 +10,7 @@
 import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
-import { check, startServer, launchBrowser, openPage, pending as pendingEdits, pointIn as pointInRoom, drag } from "./page.mjs";
+import { check, runTest, openPage, pending as pendingEdits, pointIn as pointInRoom, drag } from "./page.mjs";
 
 const [bin, scene, screenshot] = process.argv.slice(2);
 if (!bin || !scene) {
@@ -20,10 +20,7 @@ if (!bin || !scene) {
 const file = path.join(scene, "landmarks.json");
 const read = () => JSON.parse(fs.readFileSync(file, "utf8"));
 
-const { server, url } = await startServer(bin, scene);
-const browser = await launchBrowser();
-let failed = null;
-try {
+await runTest("browser e2e", bin, scene, async (browser, url) => {
   const before = read();
   const onLevel0 = before.rooms.filter((r) => r.level === 0 && r.polygon.length >= 3);
   check(onLevel0.length >= 3, `at least 3 rooms with outlines on level 0 (have ${onLevel0.length})`);
@@ -119,13 +116,4 @@ try {
   console.log(
     `browser e2e: room ${a.id} → ${newType}, room ${b.id} moved ${Math.hypot(moved.center[0] - b.center[0], moved.center[2] - b.center[2]).toFixed(2)} m, closet ${addedId} added, delete undone, saved, kept by auto`
   );
-} catch (e) {
-  failed = e;
-} finally {
-  await browser.close();
-  server.kill();
-}
-if (failed) {
-  console.error(`browser e2e: ${failed.message}`);
-  process.exit(1);
-}
+});

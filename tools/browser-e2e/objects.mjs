@@ -14,7 +14,7 @@ import fs from "node:fs";
 import os from "node:os";
 import path from "node:path";
 import zlib from "node:zlib";
-import { check, startServer, launchBrowser, openPage, pending, pointIn, pointOn, drag } from "./page.mjs";
+import { check, runTest, openPage, pending, pointIn, pointOn, drag } from "./page.mjs";
 
 const [bin, mkepisodes, scene, screenshot] = process.argv.slice(2);
 if (!bin || !mkepisodes || !scene) {
@@ -26,10 +26,7 @@ const read = () => JSON.parse(fs.readFileSync(file, "utf8"));
 const marks = JSON.parse(fs.readFileSync(path.join(scene, "landmarks.json"), "utf8"));
 const yawOf = (q) => (2 * Math.atan2(q[1], q[3]) * 180) / Math.PI;
 
-const { server, url } = await startServer(bin, scene);
-const browser = await launchBrowser();
-let failed = null;
-try {
+await runTest("browser e2e (objects)", bin, scene, async (browser, url) => {
   const before = read();
   check(
     before.objects.every((o) => o.source === "proposed" && o.category === "unknown"),
@@ -169,13 +166,4 @@ try {
   console.log(
     `browser e2e (objects): proposal ${labelled.id} labelled table, sofa ${sofaId} drawn 0.8 m high, turned 30°, widened to ${grownWidth} m, moved; delete undone; saved with semantic files; ${episodes.length} episodes (${[...cats].join(", ")})`
   );
-} catch (e) {
-  failed = e;
-} finally {
-  await browser.close();
-  server.kill();
-}
-if (failed) {
-  console.error(`browser e2e (objects): ${failed.message}`);
-  process.exit(1);
-}
+});

@@ -129,3 +129,23 @@ export async function drag(page, from, to) {
   await page.mouse.move(to[0], to[1], { steps: 12 });
   await page.mouse.up();
 }
+
+// Starts the server on `scene` and the browser, runs `body(browser, url)`,
+// then closes both; on a failed check prints `name: message` and exits 1.
+export async function runTest(name, bin, scene, body) {
+  const { server, url } = await startServer(bin, scene);
+  const browser = await launchBrowser();
+  let failed = null;
+  try {
+    await body(browser, url);
+  } catch (e) {
+    failed = e;
+  } finally {
+    await browser.close();
+    server.kill();
+  }
+  if (failed) {
+    console.error(`${name}: ${failed.message}`);
+    process.exit(1);
+  }
+}
