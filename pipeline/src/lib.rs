@@ -520,7 +520,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         } else {
             let unlabelled = listed.len();
             let message = format!(
-                "episodes and evaluation: {unlabelled} object proposals in {}, none of them labelled with an ObjectNav category yet (ObjectNav goals are objects). Label them — `mklandmarks object set {} --id ID --category CATEGORY` (also `object add`, `move`, `remove`; `mklandmarks serve {}` for the rooms) — then run this command again: it goes on from here",
+                "episodes and evaluation: {unlabelled} object proposals in {}, none of them labelled with an ObjectNav category yet (ObjectNav goals are objects). Label them in the browser — `mklandmarks serve {}` (click a box, pick its category; draw what was missed) — or from the command line — `mklandmarks object set {} --id ID --category CATEGORY` (also `object add`, `move`, `remove`) — then run this command again: it goes on from here",
                 objects_file.display(),
                 scene.display(),
                 scene.display()
