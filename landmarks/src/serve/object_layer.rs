@@ -39,7 +39,17 @@ pub fn height_under(
         plan.yaw_deg.to_radians().sin(),
     );
     let (mut floor_sum, mut n, mut top) = (0.0, 0usize, f64::NAN);
-    for i in 0..nav.width * nav.height {
+    // Only the cells around the box (the same cells in the same order as a
+    // pass over the whole grid would take, so the same sums).
+    let reach = plan.size[0].hypot(plan.size[1]) / 2.0 + nav.cell;
+    let q = nav.to_local(plan.center);
+    let span = |c: f64, len: usize| {
+        let lo = ((c - reach) / nav.cell).floor().max(0.0) as usize;
+        let hi = (((c + reach) / nav.cell).ceil().max(0.0) as usize).min(len);
+        lo..hi
+    };
+    let (xs, zs) = (span(q[0], nav.width), span(q[1], nav.height));
+    for i in zs.flat_map(|z| xs.clone().map(move |x| z * nav.width + x)) {
         let c = nav.centre(i);
         let (dx, dz) = (c[0] - plan.center[0], c[1] - plan.center[1]);
         // Into the box's frame: a turn of −yaw about +y.
