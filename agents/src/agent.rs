@@ -36,11 +36,15 @@ pub trait TrainedPolicy: Send + Sync {
     ) -> Box<dyn Skill>;
     /// It as the whole agent (the E2E baseline).
     fn into_agent(self: Arc<Self>, seed: u64, episode: &str) -> Box<dyn Agent>;
+    /// The (width, height) its network reads, resampled (nearest
+    /// neighbour) from `trained_sensors`' frames.
+    fn input_size(&self) -> [usize; 2];
 }
 
 /// The sensors an agent running trained skills renders: depth, RGB and
 /// semantic at the classical agents' 128 × 96 (policies resample to
-/// their own size).
+/// their own size; the controller renders only the pixels its map and its
+/// policies' resamples read, `CameraSpec::resampled_to`).
 pub fn trained_sensors() -> SensorSuite {
     SensorSuite::objectnav(TRAINED_WIDTH, TRAINED_HEIGHT, 0.88)
 }

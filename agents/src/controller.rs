@@ -313,14 +313,28 @@ impl Agent for Hlpo {
     }
 
     fn sensors(&self) -> SensorSuite {
-        if self.policies.is_some() {
-            return trained_sensors();
-        }
-        let mut s = SensorSuite::objectnav(128, 96, 0.88);
-        s.rgb = None;
-        // The map reads every `stride`-th depth and goal-mask pixel: only
-        // those are rendered.
+        // The map reads every `stride`-th depth and goal-mask pixel, the
+        // trained skills their own resample of the frame: only those are
+        // rendered (the same pixels a full frame gives them).
         let stride = self.shared.params.map.stride.max(1);
+        let mut s = match &self.policies {
+            Some((policies, _, _)) => {
+                let mut s = trained_sensors();
+                let mut sizes: Vec<[usize; 2]> =
+                    policies.values().map(|p| p.input_size()).collect();
+                sizes.sort_unstable();
+                sizes.dedup();
+                for cam in s.cameras_mut() {
+                    cam.resampled_to = sizes.clone();
+                }
+                s
+            }
+            None => {
+                let mut s = SensorSuite::objectnav(128, 96, 0.88);
+                s.rgb = None;
+                s
+            }
+        };
         for cam in s.cameras_mut() {
             cam.stride = stride;
         }

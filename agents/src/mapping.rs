@@ -126,6 +126,27 @@ pub struct AgentMap {
     bumps: Vec<usize>,
     /// Bounding box of known cells (x0, y0, x1, y1), inclusive.
     known: Option<(usize, usize, usize, usize)>,
+    /// Bumped whenever a cell becomes or stops being an obstacle: a plan's
+    /// clearance depends on nothing else of the map.
+    obstacle_version: u64,
+    /// The last plan's window, clearance and field, reused while the next
+    /// plan's inputs are the same (about a third of the classical agents'
+    /// replans, every 3 steps: unknown cells plan as free, so only a new
+    /// obstacle, a grown window or new targets change the field).
+    plan_cache: std::sync::Mutex<Option<PlanCache>>,
+}
+
+/// What `AgentMap::plan` made last, with what it was made from.
+struct PlanCache {
+    /// (x0, y0, width, height) of the window in map cells.
+    window: (usize, usize, usize, usize),
+    obstacle_version: u64,
+    obstacle: Vec<bool>,
+    clearance: Vec<f64>,
+    /// The field's inputs and the field made from them.
+    free: Vec<bool>,
+    sources: Vec<[f64; 2]>,
+    field: Option<std::sync::Arc<PlanField>>,
 }
 
 /// A plan: the path (start frame), its length, and the distance field
@@ -192,6 +213,8 @@ impl AgentMap {
             frame_goal_points: Vec::new(),
             bumps: Vec::new(),
             known: None,
+            obstacle_version: 0,
+            plan_cache: Default::default(),
             params,
         }
     }
@@ -225,6 +248,9 @@ impl AgentMap {
     fn set(&mut self, i: usize, s: u8) {
         // Obstacles stay: a ray passing a table's legs must not clear it.
         if self.state[i] != OBSTACLE || s == OBSTACLE {
+            if self.state[i] != s && s == OBSTACLE {
+                self.obstacle_version += 1;
+            }
             self.state[i] = s;
         }
         self.touch(i);
@@ -304,10 +330,13 @@ impl AgentMap {
                         continue;
                     }
                     last = i;
-                    if self.state[i] == OBSTACLE {
-                        return;
+                    match self.state[i] {
+                        OBSTACLE => return,
+                        // Every known cell is inside `known` already (`set`
+                        // touched it): most of a ray's cells cost no more.
+                        FREE => {}
+                        _ => self.set(i, FREE),
                     }
-                    self.set(i, FREE);
                 }
             }
             k0 += BATCH;
@@ -435,6 +464,7 @@ impl AgentMap {
         for i in std::mem::take(&mut self.bumps) {
             self.state[i] = UNKNOWN;
         }
+        self.obstacle_version += had as u64;
         had
     }
 
@@ -530,18 +560,40 @@ impl AgentMap {
         let wy1 = (y1.max(ty1) + margin).min(n - 1);
         let (w, h) = (wx1 - wx0 + 1, wy1 - wy0 + 1);
         let local = |i: usize| (i / n - wy0) * w + (i % n - wx0);
-        let mut obstacle = vec![false; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                obstacle[y * w + x] = self.state[(wy0 + y) * n + wx0 + x] == OBSTACLE;
-            }
-        }
+        let mut cache = self
+            .plan_cache
+            .lock()
+            .expect("the plan cache is never poisoned");
+        let window = (wx0, wy0, w, h);
         let r = self.params.inflate / self.params.cell;
         let rb = BODY_RADIUS / self.params.cell;
-        // The clearance is only compared with r, rb and 1.5 cells below:
-        // exact up to the largest of them is the same plan.
-        let clearance =
-            landmarks::nav::distance_transform_within(w, h, &obstacle, r.max(rb).max(1.5));
+        let cache = match cache.take() {
+            Some(c) if c.window == window && c.obstacle_version == self.obstacle_version => {
+                cache.insert(c)
+            }
+            _ => {
+                let mut obstacle = vec![false; w * h];
+                for y in 0..h {
+                    for x in 0..w {
+                        obstacle[y * w + x] = self.state[(wy0 + y) * n + wx0 + x] == OBSTACLE;
+                    }
+                }
+                // The clearance is only compared with r, rb and 1.5 cells
+                // below: exact up to the largest of them is the same plan.
+                let clearance =
+                    landmarks::nav::distance_transform_within(w, h, &obstacle, r.max(rb).max(1.5));
+                cache.insert(PlanCache {
+                    window,
+                    obstacle_version: self.obstacle_version,
+                    obstacle,
+                    clearance,
+                    free: Vec::new(),
+                    sources: Vec::new(),
+                    field: None,
+                })
+            }
+        };
+        let (obstacle, clearance) = (&cache.obstacle, &cache.clearance);
         let mut free: Vec<bool> = clearance.iter().map(|&d| d > r).collect();
         // Near the agent a thinner margin will do, so an agent that ended
         // up inside the inflation (a wall it bumped) can get out.
@@ -571,30 +623,46 @@ impl AgentMap {
                 }
             }
         }
-        let mut dist = fmm::LazyDistance::from_points(grid, &free, &sources, Order::First);
         let origin = [
             wx0 as f64 * self.params.cell - self.params.half_extent,
             wy0 as f64 * self.params.cell - self.params.half_extent,
         ];
+        // The same window, free cells and sources march the same field (a
+        // lazy field's values do not depend on how far it was read).
+        let field = match &cache.field {
+            Some(f) if cache.free == free && cache.sources == sources => f.clone(),
+            _ => {
+                let dist = fmm::LazyDistance::from_points(grid, &free, &sources, Order::First);
+                let passable = clearance.iter().map(|&d| d > rb).collect();
+                let f = std::sync::Arc::new(PlanField {
+                    origin,
+                    grid,
+                    dist: std::sync::Mutex::new(dist),
+                    passable,
+                });
+                cache.free = free;
+                cache.sources = sources;
+                cache.field = Some(f.clone());
+                f
+            }
+        };
         let from_local = [from[0] - origin[0], from[1] - origin[1]];
-        let length = dist.at(grid.cell_of(from_local)?);
-        if !length.is_finite() {
-            return None;
-        }
-        let path = fmm::shortest_path_in(grid, &mut dist, from_local)?;
-        let passable = clearance.iter().map(|&d| d > rb).collect();
+        let path = {
+            let mut dist = field.dist.lock().expect("a plan's field is never poisoned");
+            let length = dist.at(grid.cell_of(from_local)?);
+            if !length.is_finite() {
+                return None;
+            }
+            (fmm::shortest_path_in(grid, &mut *dist, from_local)?, length)
+        };
         Some(Plan {
             path: path
+                .0
                 .into_iter()
                 .map(|q| [q[0] + origin[0], q[1] + origin[1]])
                 .collect(),
-            length,
-            field: Some(std::sync::Arc::new(PlanField {
-                origin,
-                grid,
-                dist: std::sync::Mutex::new(dist),
-                passable,
-            })),
+            length: path.1,
+            field: Some(field),
         })
     }
 }
@@ -835,5 +903,77 @@ mod tests {
             .path
             .iter()
             .all(|q| (q[1] - 1.0).abs() > 0.15 || q[0] < -1.15));
+    }
+
+    #[test]
+    fn a_reused_field_plans_what_a_fresh_map_plans() {
+        // Two maps with the same cells; `a` plans several times (its later
+        // plans reuse the cached clearance and field), `fresh` is made
+        // again for every plan. Every plan must agree bit for bit, and a
+        // new obstacle (a bump, then its removal) must not be missed.
+        let wall = |m: &mut AgentMap| {
+            for k in 0..=80 {
+                let i = m.cell_of([-1.0 + k as f64 * 0.05, 1.0]).unwrap();
+                m.set(i, OBSTACLE);
+            }
+            let start = m.cell_of([0.0, 0.0]).unwrap();
+            m.set(start, FREE);
+        };
+        let params = MapParams {
+            half_extent: 5.0,
+            ..Default::default()
+        };
+        let mut a = AgentMap::new(params.clone());
+        wall(&mut a);
+        let target = a.cell_of([0.0, 2.0]).unwrap();
+        let bits = |p: &Plan| {
+            let path: Vec<[u64; 2]> = p.path.iter().map(|q| q.map(f64::to_bits)).collect();
+            (path, p.length.to_bits())
+        };
+        let blocked = MapPose {
+            a: -0.9,
+            b: 0.3,
+            theta: 0.0,
+        };
+        for (k, from) in [
+            [0.0, 0.0],
+            [0.01, 0.02],
+            [-0.3, 0.1],
+            [-0.3, 0.1],
+            [0.2, -0.4],
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if k == 3 {
+                a.mark_blocked(blocked); // cells ahead of (−0.9, 0.3) blocked
+            }
+            if k == 4 {
+                assert!(a.clear_bumps());
+            }
+            let mut fresh = AgentMap::new(params.clone());
+            wall(&mut fresh);
+            if k == 3 {
+                fresh.mark_blocked(blocked);
+            }
+            let ours = a.plan(from, &[target]).unwrap();
+            let theirs = fresh.plan(from, &[target]).unwrap();
+            assert_eq!(bits(&ours), bits(&theirs), "plan {k} from {from:?}");
+            let f = ours.field.as_ref().unwrap();
+            let g = theirs.field.as_ref().unwrap();
+            assert_eq!(f.passable, g.passable, "plan {k}");
+            assert_eq!(
+                f.distance([1.0, 1.5]).to_bits(),
+                g.distance([1.0, 1.5]).to_bits()
+            );
+        }
+        // A different target set is a different field.
+        let other = a.cell_of([2.0, 2.0]).unwrap();
+        let mut fresh = AgentMap::new(params);
+        wall(&mut fresh);
+        assert_eq!(
+            bits(&a.plan([0.0, 0.0], &[other]).unwrap()),
+            bits(&fresh.plan([0.0, 0.0], &[other]).unwrap())
+        );
     }
 }

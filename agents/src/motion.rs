@@ -99,8 +99,12 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
         parent: usize,
         action: Action,
         g: f64,
+        /// The terrain's distance at `at`, read once (it is the costly
+        /// part of a node).
+        d: f64,
     }
-    let target = (t.distance(start) - SEARCH_GAIN).max(arrive);
+    let d_start = t.distance(start);
+    let target = (d_start - SEARCH_GAIN).max(arrive);
     let key = |p: [f64; 3], yaw: f64| {
         (
             (p[0] * 100.0).round() as i64,
@@ -108,22 +112,23 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
             (wrap(yaw) / turn).round() as i64,
         )
     };
-    let h = |p: [f64; 3]| (t.distance(p) - target).max(0.0);
+    let h = |d: f64| (d - target).max(0.0);
     let mut nodes = vec![Node {
         at: start,
         yaw: start_yaw,
         parent: usize::MAX,
         action: Action::Stop,
         g: 0.0,
+        d: d_start,
     }];
     let mut best_g: HashMap<(i64, i64, i64), f64> = HashMap::new();
     best_g.insert(key(start, start_yaw), 0.0);
     let mut open = BinaryHeap::new();
     // Ordered by f, then by insertion (deterministic).
-    open.push(Reverse((OrdF64(h(start)), 0usize)));
+    open.push(Reverse((OrdF64(h(d_start)), 0usize)));
     while let Some(Reverse((_, i))) = open.pop() {
         let n = nodes[i];
-        if t.distance(n.at) < target + 1e-9 {
+        if n.d < target + 1e-9 {
             let mut actions = Vec::new();
             let mut k = i;
             while nodes[k].parent != usize::MAX {
@@ -151,14 +156,16 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
                 continue;
             }
             best_g.insert(k, g);
+            let d = t.distance(at);
             nodes.push(Node {
                 at,
                 yaw,
                 parent: i,
                 action,
                 g,
+                d,
             });
-            open.push(Reverse((OrdF64(g + h(at)), nodes.len() - 1)));
+            open.push(Reverse((OrdF64(g + h(d)), nodes.len() - 1)));
         }
     }
     Vec::new()

@@ -14,7 +14,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use scene::rng::SplitMix64;
 use sim::env::{Action, Env, StartFrameRoom};
-use sim::sensors::{Observation, SensorSuite};
+use sim::sensors::{nearest_source, Observation, SensorSuite};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -111,6 +111,9 @@ impl TrainedPolicy for LoadedPolicy {
     fn into_agent(self: Arc<Self>, seed: u64, episode: &str) -> Box<dyn Agent> {
         Box::new(E2eRl::new(self, seed, episode))
     }
+    fn input_size(&self) -> [usize; 2] {
+        [self.preset.net.width, self.preset.net.height]
+    }
 }
 
 /// One episode's run of a policy: its recurrent state and last action.
@@ -123,13 +126,13 @@ pub struct PolicyRunner {
 }
 
 /// Nearest-neighbour resampling of a `w × h` image to `tw × th`.
+/// (The controller renders only these pixels: `CameraSpec::resampled_to`.)
 fn resample<T: Copy>(src: &[T], w: usize, h: usize, tw: usize, th: usize) -> Vec<T> {
     let mut out = Vec::with_capacity(tw * th);
     for j in 0..th {
-        let sj = ((j as f64 + 0.5) * h as f64 / th as f64) as usize;
+        let sj = nearest_source(j, h, th);
         for i in 0..tw {
-            let si = ((i as f64 + 0.5) * w as f64 / tw as f64) as usize;
-            out.push(src[sj.min(h - 1) * w + si.min(w - 1)]);
+            out.push(src[sj * w + nearest_source(i, w, tw)]);
         }
     }
     out

@@ -164,6 +164,7 @@ fn cameras_see_planar_depth_colours_and_instances() {
         hfov_deg: 60.0,
         position: [0.0, 0.88, 0.0],
         stride: 1,
+        resampled_to: Vec::new(),
     };
     let sensors = SensorSuite {
         depth: Some(DepthSpec {
@@ -247,6 +248,47 @@ fn strided_cameras_render_the_same_bits_at_their_pixels() {
     }
     assert_eq!(rendered, 33 * 25);
     assert!(ma.iter().any(|&m| m), "the bed must be in view");
+    // The trained agents' cameras: the stride's pixels and each policy's
+    // nearest-neighbour resample, (2k + 1)·from / (2·to) rounded down, in
+    // integers here.
+    let sizes = [[40, 30], [32, 24]];
+    let mut resampled = strided.clone();
+    for cam in resampled.cameras_mut() {
+        cam.resampled_to = sizes.to_vec();
+    }
+    let picks = |k: usize, from: usize, to: usize| (2 * k + 1) * from / (2 * to);
+    let mut wanted = vec![false; 65 * 49];
+    for [tw, th] in sizes {
+        for j in 0..th {
+            for i in 0..tw {
+                wanted[picks(j, 49, th) * 65 + picks(i, 65, tw)] = true;
+            }
+        }
+    }
+    let c = at(&resampled, None);
+    let (dc, sc, mc, rc) = (
+        c.depth.unwrap(),
+        c.semantic.unwrap(),
+        c.goal_mask.unwrap(),
+        c.rgb.unwrap(),
+    );
+    let mut off_grid = 0;
+    for j in 0..49 {
+        for i in 0..65 {
+            let k = j * 65 + i;
+            if wanted[k] || (i % 2 == 0 && j % 2 == 0) {
+                assert_eq!(da[k].to_bits(), dc[k].to_bits(), "depth at ({i}, {j})");
+                assert_eq!((sa[k], ma[k], ra[k]), (sc[k], mc[k], rc[k]), "({i}, {j})");
+                off_grid += (i % 2 != 0 || j % 2 != 0) as usize;
+            } else {
+                assert_eq!((dc[k], sc[k], mc[k], rc[k]), (0.0, 0, false, [0, 0, 0]));
+            }
+        }
+    }
+    assert!(
+        off_grid > 100,
+        "{off_grid} resampled pixels off the stride's grid"
+    );
     // The noise reads whole frames: with it, strided cameras render all.
     let noise = Some(sim::noise::SemanticNoise::default());
     let (a, b) = (at(&full, noise.clone()), at(&strided, noise));

@@ -50,8 +50,10 @@ impl Grid {
 
     /// The cell holding metric point `p`, if inside the grid.
     pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
-        let x = (p[0] / self.cell).floor();
-        let y = (p[1] / self.cell).floor();
+        // For v ≥ 0, `v as usize` is ⌊v⌋ (and v < 0 or NaN is outside):
+        // no libm floor, planners' searches call this at every move.
+        let x = p[0] / self.cell;
+        let y = p[1] / self.cell;
         (x >= 0.0 && y >= 0.0 && (x as usize) < self.width && (y as usize) < self.height)
             .then(|| y as usize * self.width + x as usize)
     }
@@ -554,6 +556,45 @@ pub fn path_length(path: &[[f64; 2]]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cell_of_is_the_floor_of_the_scaled_point() {
+        // The truncating `cell_of` against ⌊p / cell⌋ by libm, on the cases
+        // where truncation and floor part ways (negatives, −0, NaN, ∞),
+        // cell borders and a spread of ordinary points.
+        let grid = Grid {
+            width: 40,
+            height: 30,
+            cell: 0.05,
+        };
+        let by_floor = |p: [f64; 2]| {
+            let x = (p[0] / grid.cell).floor();
+            let y = (p[1] / grid.cell).floor();
+            (x >= 0.0 && y >= 0.0 && (x as usize) < grid.width && (y as usize) < grid.height)
+                .then(|| y as usize * grid.width + x as usize)
+        };
+        let mut values = vec![
+            0.0,
+            -0.0,
+            -1e-300,
+            -0.01,
+            -0.05,
+            0.05,
+            1.999_999,
+            2.0,
+            1.5,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+        ];
+        values.extend((0..400).map(|k| k as f64 * 0.0051 - 0.1));
+        for &a in &values {
+            for &b in &values {
+                assert_eq!(grid.cell_of([a, b]), by_floor([a, b]), "({a}, {b})");
+            }
+        }
+    }
 
     #[test]
     fn an_open_grid_gives_euclidean_distances() {

@@ -37,6 +37,7 @@ fn main() -> anyhow::Result<()> {
         hfov_deg: 79.0,
         position: [0.0, 0.88, 0.0],
         stride: 1,
+        resampled_to: Vec::new(),
     };
     let mut rays: Vec<([f32; 3], [f32; 3])> = Vec::new();
     for k in 0..poses {

@@ -151,10 +151,10 @@ pub fn best_nearby_in(
     local: [f64; 2],
     to_centre: impl Fn(usize) -> f64,
 ) -> f64 {
-    let (ci, cj) = (
-        (local[0] / grid.cell).floor() as i64,
-        (local[1] / grid.cell).floor() as i64,
-    );
+    // ⌊v⌋ without libm's floor where `as` truncation is the same (v ≥ 0;
+    // NaN and negatives take floor): a planner's search reads this often.
+    let floor = |v: f64| if v >= 0.0 { v as i64 } else { v.floor() as i64 };
+    let (ci, cj) = (floor(local[0] / grid.cell), floor(local[1] / grid.cell));
     let mut best = f64::INFINITY;
     for dj in -1..=1 {
         for di in -1..=1 {
@@ -164,7 +164,8 @@ pub fn best_nearby_in(
             }
             let c = j as usize * grid.width + i as usize;
             let v = field.at(c);
-            if v.is_finite() {
+            // v ≥ best cannot win (v + a distance ≥ v): skip its distance.
+            if v.is_finite() && v < best {
                 best = best.min(v + to_centre(c));
             }
         }

@@ -321,24 +321,40 @@ impl Bvh {
                     let a = cross(tri.e2, s);
                     let q = cross(s, tri.e1);
                     let tq = dot(tri.e2, q);
+                    let mut hit = [0u32; PACKET];
+                    let mut found = [[0.0f32; PACKET]; 3];
                     for l in 0..PACKET {
                         let det = d[0][l] * nn[0] + d[1][l] * nn[1] + d[2][l] * nn[2];
                         let id = 1.0 / det;
                         let u = (d[0][l] * a[0] + d[1][l] * a[1] + d[2][l] * a[2]) * id;
                         let v = (d[0][l] * q[0] + d[1][l] * q[1] + d[2][l] * q[2]) * id;
                         let t = tq * id;
-                        let hit = det.abs() >= 1e-12
+                        let h = det.abs() >= 1e-12
                             && u >= 0.0
                             && v >= 0.0
                             && u + v <= 1.0
                             && t > 1e-6
                             && t < best_t[l];
-                        if hit {
-                            best_t[l] = t;
-                            best_k[l] = k as u32;
-                            best_u[l] = u;
-                            best_v[l] = v;
-                        }
+                        hit[l] = (h as u32).wrapping_neg();
+                        found[0][l] = t;
+                        found[1][l] = u;
+                        found[2][l] = v;
+                    }
+                    // Bit blends with a mask the optimiser cannot see is
+                    // a select: a select (or a branch) here becomes masked
+                    // stores, slow on AMD's cores (about a fifth of the
+                    // packet's time on the 2-core machine).
+                    let hit = std::hint::black_box(hit);
+                    let pick = |m: u32, new: u32, old: u32| (new & m) | (old & !m);
+                    for l in 0..PACKET {
+                        let m = hit[l];
+                        best_t[l] =
+                            f32::from_bits(pick(m, found[0][l].to_bits(), best_t[l].to_bits()));
+                        best_k[l] = pick(m, k as u32, best_k[l]);
+                        best_u[l] =
+                            f32::from_bits(pick(m, found[1][l].to_bits(), best_u[l].to_bits()));
+                        best_v[l] =
+                            f32::from_bits(pick(m, found[2][l].to_bits(), best_v[l].to_bits()));
                     }
                 }
             } else {

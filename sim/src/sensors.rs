@@ -1,7 +1,7 @@
 //! Pinhole cameras rendered by ray casting: depth (planar, habitat's
 //! clipping and normalisation), RGB (texture at the hit), semantic (HM3D
 //! instance ids) and the goal mask. Cameras share hits when their
-//! resolution, field of view, stride and pose agree.
+//! resolution, field of view, stride (and resamples) and pose agree.
 
 use crate::raycast::{Hit, PACKET};
 use crate::world::SimScene;
@@ -22,6 +22,18 @@ pub struct CameraSpec {
     /// what a full render gives it, at 1/stride² of the rays.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub stride: usize,
+    /// With a stride, also the pixels a nearest-neighbour resample of the
+    /// image to each of these (width, height) reads (`nearest_source`):
+    /// a trained policy's input, rendered without the rest of the frame.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resampled_to: Vec<[usize; 2]>,
+}
+
+/// The source pixel (column or row) that a nearest-neighbour resample of
+/// `from` pixels to `to` reads for output pixel `k`.
+#[inline]
+pub fn nearest_source(k: usize, from: usize, to: usize) -> usize {
+    (((k as f64 + 0.5) * from as f64 / to as f64) as usize).min(from - 1)
 }
 
 fn one() -> usize {
@@ -58,6 +70,7 @@ impl SensorSuite {
             hfov_deg: 79.0,
             position: [0.0, camera_height, 0.0],
             stride: 1,
+            resampled_to: Vec::new(),
         };
         SensorSuite {
             depth: Some(DepthSpec {
@@ -254,6 +267,28 @@ pub fn render_hits(scene: &SimScene, spec: &CameraSpec, pose: &Pose) -> Vec<Opti
         out.chunks_mut(band_rows * w)
             .enumerate()
             .for_each(tile_rows);
+    }
+    if s > 1 && !spec.resampled_to.is_empty() {
+        // The resamples' pixels off the stride's grid, row by row, a
+        // packet at a time (neighbours in a row stay close).
+        let mut extra = vec![false; w * h];
+        for &[tw, th] in &spec.resampled_to {
+            for j in (0..th).map(|j| nearest_source(j, h, th)) {
+                for i in (0..tw).map(|i| nearest_source(i, w, tw)) {
+                    extra[j * w + i] |= i % s != 0 || j % s != 0;
+                }
+            }
+        }
+        let pixels: Vec<usize> = (0..w * h).filter(|&p| extra[p]).collect();
+        let mut dirs = Vec::with_capacity(PACKET);
+        for packet in pixels.chunks(PACKET) {
+            dirs.clear();
+            dirs.extend(packet.iter().map(|&p| camera.ray(p % w, p / w)));
+            let hits = scene.bvh.cast_packet(eye, &dirs, f32::INFINITY);
+            for (k, &p) in packet.iter().enumerate() {
+                out[p] = hits[k];
+            }
+        }
     }
     out
 }
