@@ -91,7 +91,7 @@ const SEARCH_GAIN: f64 = 0.5;
 /// `arrive`). Empty when none is found.
 fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f64) -> Vec<Action> {
     use std::cmp::Reverse;
-    use std::collections::{BinaryHeap, HashMap};
+    use std::collections::BinaryHeap;
     #[derive(Clone, Copy)]
     struct Node {
         at: [f64; 3],
@@ -121,7 +121,8 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
         g: 0.0,
         d: d_start,
     }];
-    let mut best_g: HashMap<(i64, i64, i64), f64> = HashMap::new();
+    // A fixed hasher: SipHash was a tenth of Planning's search time.
+    let mut best_g: scene::grid_hash::GridMap<(i64, i64, i64), f64> = Default::default();
     best_g.insert(key(start, start_yaw), 0.0);
     let mut open = BinaryHeap::new();
     // Ordered by f, then by insertion (deterministic).
@@ -141,15 +142,15 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
         if nodes.len() > SEARCH_LIMIT {
             break;
         }
-        let mut next = vec![
+        let forward = t.forward_from(n.at, n.yaw).map(|to| {
+            let len = ((to[0] - n.at[0]).powi(2) + (to[2] - n.at[2]).powi(2)).sqrt();
+            (Action::MoveForward, to, n.yaw, len)
+        });
+        let turns = [
             (Action::TurnLeft, n.at, wrap(n.yaw + turn), 1e-3),
             (Action::TurnRight, n.at, wrap(n.yaw - turn), 1e-3),
         ];
-        if let Some(to) = t.forward_from(n.at, n.yaw) {
-            let len = ((to[0] - n.at[0]).powi(2) + (to[2] - n.at[2]).powi(2)).sqrt();
-            next.push((Action::MoveForward, to, n.yaw, len));
-        }
-        for (action, at, yaw, cost) in next {
+        for (action, at, yaw, cost) in turns.into_iter().chain(forward) {
             let g = n.g + cost;
             let k = key(at, yaw);
             if best_g.get(&k).is_some_and(|&b| b <= g + 1e-12) {

@@ -12,8 +12,8 @@
 //! when its k-th distance is ≤ `cell`; [`knn_mean_distances`] retries the
 //! others with a doubled cell until none is left.
 
-use crate::grid_hash::GridMap;
 use rayon::prelude::*;
+use scene::grid_hash::GridMap;
 
 pub struct CellIndex {
     /// Point ids sorted by cell.

@@ -6,8 +6,8 @@
 //! Only horizontal holes are closed: a loop in a vertical plane is usually a
 //! window or the outer rim of a doorway, which must stay open.
 
-use crate::grid_hash::GridMap;
 use crate::tsdf::ColoredMesh;
+use scene::grid_hash::GridMap;
 use scene::vec3::{cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]

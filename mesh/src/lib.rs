@@ -9,7 +9,6 @@ pub mod cell_index;
 pub mod clean;
 pub mod cleanup;
 pub mod cloud;
-pub mod grid_hash;
 pub mod inspect;
 pub mod level;
 pub mod neighbours;

@@ -12,8 +12,8 @@
 //! order (per shard of grid points, the shards in parallel), so the result
 //! does not depend on the thread schedule.
 
-use crate::grid_hash::GridMap;
 use rayon::prelude::*;
+use scene::grid_hash::GridMap;
 use scene::vec3::{cross, sub};
 use std::sync::atomic::{AtomicU32, Ordering};
 

@@ -16,8 +16,8 @@
 //! are emitted sorted by voxel index, so the output does not depend on
 //! thread scheduling.
 
-use crate::grid_hash::GridMap;
 use rayon::prelude::*;
+use scene::grid_hash::GridMap;
 
 /// 40 bytes: positions are summed relative to the voxel's centre in f32
 /// (exact enough: offsets are within ±size/2).

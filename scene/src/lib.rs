@@ -9,6 +9,7 @@ pub mod folder;
 pub mod font;
 pub mod frame;
 pub mod glb;
+pub mod grid_hash;
 pub mod hash;
 pub mod mesh;
 pub mod objects;

@@ -1,7 +1,8 @@
 //! A fast, deterministic hasher for small integer grid keys (voxel and grid
-//! edge coordinates). Why: SipHash, std's default, dominated the TSDF and
-//! voxel stages; these keys are not attacker-chosen in a way that matters
-//! for a batch tool, and a fixed hasher keeps runs identical.
+//! edge coordinates, the follower's search states). Why: SipHash, std's
+//! default, dominated the TSDF and voxel stages; these keys are not
+//! attacker-chosen in a way that matters for a batch tool, and a fixed
+//! hasher keeps runs identical.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
