@@ -121,7 +121,7 @@ fn search(t: &dyn Terrain, start: [f64; 3], start_yaw: f64, turn: f64, arrive: f
         g: 0.0,
         d: d_start,
     }];
-    // A fixed hasher: SipHash was a tenth of Planning's search time.
+    // A fixed hasher: SipHash was about 4 % of Planning's time.
     let mut best_g: scene::grid_hash::GridMap<(i64, i64, i64), f64> = Default::default();
     best_g.insert(key(start, start_yaw), 0.0);
     let mut open = BinaryHeap::new();
