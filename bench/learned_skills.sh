@@ -8,7 +8,6 @@
 # rule: stop within 0.1 m of a view point, 500 steps), ground-truth
 # semantics (and the noisy column for seed 0), actions sampled (keyed by
 # --seed).
-#   sh bench/learned_skills.sh [OUT] [SEEDS] [MODELS]
 # SET `reconstructed` evaluates the same 5 buildings freshly reconstructed
 # instead (bench/reconstructed_data.sh: virtualscan -> scan2scene build ->
 # mklandmarks auto --stats -> mkepisodes, 24 episodes each), into

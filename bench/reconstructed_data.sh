@@ -10,7 +10,7 @@
 #   sh bench/reconstructed_data.sh OUT FIRST_SEED SCENES EPISODES_PER_SCENE SPLIT STATS
 # Writes OUT/house<seed>/ (scene folders) and OUT/ds/<SPLIT>/ (the
 # dataset; its scene_ids resolve against OUT). A building already built
-# is kept.
+# (and its landmarks) is kept: a new OUT for another statistic.
 set -eu
 [ $# -eq 6 ] || { echo "usage: $0 OUT FIRST_SEED SCENES EPISODES_PER_SCENE SPLIT STATS" >&2; exit 2; }
 out=$1 first=$2 scenes=$3 per_scene=$4 split=$5 stats=$6
