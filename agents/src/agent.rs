@@ -27,7 +27,8 @@ pub trait Agent: Send {
 /// A trained network (`hlpo-rl` loads them from `hlpo train`'s run
 /// folders), as the controller's skill or as a whole agent.
 pub trait TrainedPolicy: Send + Sync {
-    /// It as one of HLPO's skills for one call (PointNav gets its room).
+    /// It as one of HLPO's skills for one call (PointNav gets its room);
+    /// `episode` keys its sampling (the controller adds the call's index).
     fn into_skill(
         self: Arc<Self>,
         room: Option<StartFrameRoom>,

@@ -68,6 +68,9 @@ pub struct Hlpo {
     /// Trained skills (the `hlpo` and `2rl` agents), by skill name, with
     /// the seed and episode their sampling is keyed by.
     policies: Option<(Policies, u64, String)>,
+    /// Trained skill calls so far: each call's sampling is keyed by its
+    /// index too, so two calls of one skill draw different streams.
+    trained_calls: usize,
 }
 
 impl Hlpo {
@@ -91,6 +94,7 @@ impl Hlpo {
             last: None,
             collisions: 0,
             policies: None,
+            trained_calls: 0,
         }
     }
 
@@ -101,10 +105,12 @@ impl Hlpo {
         self.policies = Some((policies, seed, episode.into()));
     }
 
-    fn trained(&self, skill: &str, room: Option<StartFrameRoom>) -> Option<Box<dyn Skill>> {
+    fn trained(&mut self, skill: &str, room: Option<StartFrameRoom>) -> Option<Box<dyn Skill>> {
         let (p, seed, episode) = self.policies.as_ref()?;
         let policy = p.get(skill)?.clone();
-        Some(policy.into_skill(room, *seed, episode))
+        let key = format!("{episode}/call-{}", self.trained_calls);
+        self.trained_calls += 1;
+        Some(policy.into_skill(room, *seed, &key))
     }
 
     /// The cameras these agents read (also what a test sets up).
@@ -399,6 +405,47 @@ impl Agent for Hlpo {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::{Agent as AgentTrait, TrainedPolicy};
+    use std::sync::Mutex;
+
+    /// A stand-in policy that records the sampling key of each call.
+    struct KeyRecorder(Mutex<Vec<String>>);
+
+    impl TrainedPolicy for KeyRecorder {
+        fn into_skill(
+            self: Arc<Self>,
+            _room: Option<StartFrameRoom>,
+            seed: u64,
+            episode: &str,
+        ) -> Box<dyn Skill> {
+            self.0.lock().unwrap().push(format!("{seed}:{episode}"));
+            Box::new(Explore::everywhere())
+        }
+        fn into_agent(self: Arc<Self>, _: u64, _: &str) -> Box<dyn AgentTrait> {
+            unreachable!("not an E2E policy")
+        }
+        fn input_size(&self) -> [usize; 2] {
+            [32, 24]
+        }
+    }
+
+    #[test]
+    fn each_trained_skill_call_draws_its_own_sampling_stream() {
+        let recorder = Arc::new(KeyRecorder(Mutex::new(Vec::new())));
+        let mut policies = Policies::new();
+        policies.insert("explore".into(), recorder.clone());
+        policies.insert("reacher".into(), recorder.clone());
+        let mut h = Hlpo::new(Variant::Planning, None, HlpoParams::default());
+        h.use_policies("2rl", policies, 7, "ep3");
+        h.enter(Phase::Global);
+        h.enter(Phase::Reach);
+        h.enter(Phase::Global);
+        // The same skill called twice in one episode: two keys.
+        assert_eq!(
+            *recorder.0.lock().unwrap(),
+            ["7:ep3/call-0", "7:ep3/call-1", "7:ep3/call-2"]
+        );
+    }
 
     fn room(id: u32, t: &str, center: [f64; 2]) -> StartFrameRoom {
         StartFrameRoom {

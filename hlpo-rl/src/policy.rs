@@ -278,8 +278,10 @@ impl Agent for E2eRl {
 /// state zeroed, the training episode's length as the budget, and a way
 /// to hand control back (PointNav: arrived, the budget spent, or its third
 /// stop short of the room, each stop short restarting it; Explore:
-/// the budget, its stop, or the room left; GoalReacher: the budget spent
-/// or no mapped goal left). GoalReacher's stop is the episode's.
+/// the budget, its stop, or the room left; GoalReacher: the budget spent,
+/// no mapped goal left, or its third stop short). GoalReacher's stop is the
+/// episode's when the map has a goal cell within `REACHER_STOP_WITHIN`;
+/// farther, it is a stop short (restarted where it stopped, as PointNav's).
 pub struct RlSkill {
     kind: Skill,
     runner: PolicyRunner,
@@ -294,9 +296,13 @@ pub struct RlSkill {
     outside: usize,
 }
 
-/// PointNav's stops short of its room before the call fails (each one
-/// restarts the policy where it stopped).
+/// PointNav's and GoalReacher's stops short before the call fails (each
+/// one restarts the policy where it stopped).
 const STOPS_SHORT: usize = 3;
+/// GoalReacher's stop ends the episode only this close (m) to a mapped
+/// goal cell: habitat's view points lie within about 1 m of the object
+/// (the classical reacher stops within `stop_radius`, 0.6 m).
+pub const REACHER_STOP_WITHIN: f64 = 1.0;
 /// Explore's steps outside its room (beyond `area_radius` of an outline-less
 /// centre) before the call ends: a room left is not explored.
 const OUTSIDE_STEPS: usize = 5;
@@ -329,6 +335,34 @@ impl RlSkill {
     }
 }
 
+/// GoalReacher's answer to its policy's stop at `pose`, counting the stops
+/// short in `stopped_short`: the episode's stop within
+/// `REACHER_STOP_WITHIN` of a mapped goal cell; farther, `None` (the
+/// caller restarts the policy), or at the `STOPS_SHORT`th the call handed
+/// back with that goal dropped (like the budget: a goal it cannot get to,
+/// or the controller would hand it straight back).
+fn reacher_stop(s: &mut Shared, pose: MapPose, stopped_short: &mut usize) -> Option<SkillStep> {
+    let Some((d, c)) = s.nearest_goal(pose.at()) else {
+        return Some(SkillStep::Done(Outcome::GoalLost));
+    };
+    if d <= REACHER_STOP_WITHIN {
+        s.decide(format!("goal reacher stop, {d:.2} m from the mapped goal"));
+        return Some(SkillStep::Act(Action::Stop));
+    }
+    *stopped_short += 1;
+    if *stopped_short >= STOPS_SHORT {
+        let q = s.map.centre(c);
+        s.drop_goal_near(q, 1.5);
+        return Some(SkillStep::Done(Outcome::Failed(format!(
+            "stopped short {d:.2} m from the mapped goal"
+        ))));
+    }
+    s.decide(format!(
+        "goal reacher stopped {d:.2} m from the mapped goal: restarted"
+    ));
+    None
+}
+
 impl agents::skills::Skill for RlSkill {
     fn name(&self) -> &'static str {
         match self.kind {
@@ -348,6 +382,13 @@ impl agents::skills::Skill for RlSkill {
         let obs = input.obs;
         let category = input.env.episode.object_category.clone();
         let origin = *self.origin.get_or_insert(pose);
+        // Arrival before the budget: a PointNav that arrives on its last
+        // step has arrived.
+        if let (Skill::PointNav, Some(room)) = (self.kind, &self.room) {
+            if agents::skills::in_room(room, pose.at(), s.params.arrive) {
+                return SkillStep::Done(Outcome::Arrived);
+            }
+        }
         if self.steps >= self.budget() {
             if self.kind == Skill::Reacher {
                 // Not reached in a training episode's length: the goal is
@@ -369,9 +410,6 @@ impl agents::skills::Skill for RlSkill {
                 let Some(room) = &self.room else {
                     return SkillStep::Done(Outcome::Failed("no landmark".into()));
                 };
-                if agents::skills::in_room(room, pose.at(), s.params.arrive) {
-                    return SkillStep::Done(Outcome::Arrived);
-                }
                 self.steps += 1;
                 let v = point_goal(pose, room.center);
                 match self
@@ -425,10 +463,19 @@ impl agents::skills::Skill for RlSkill {
                 }
                 self.steps += 1;
                 let v = gps_compass_from(pose, origin);
-                SkillStep::Act(
-                    self.runner
-                        .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category),
-                )
+                let a = self
+                    .runner
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category);
+                if a != Action::Stop {
+                    return SkillStep::Act(a);
+                }
+                if let Some(done) = reacher_stop(s, pose, &mut self.stopped_short) {
+                    return done;
+                }
+                // A fresh try from here (GPS re-zeroed), after a look aside.
+                self.origin = Some(pose);
+                self.runner.restart();
+                SkillStep::Act(Action::TurnLeft)
             }
             Skill::E2e => SkillStep::Act(self.runner.act(
                 obs,
@@ -438,5 +485,73 @@ impl agents::skills::Skill for RlSkill {
                 &category,
             )),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agents::skills::HlpoParams;
+
+    const ORIGIN: MapPose = MapPose {
+        a: 0.0,
+        b: 0.0,
+        theta: 0.0,
+    };
+
+    /// A shared state whose map has one goal cell, at `at`.
+    fn goal_at(at: [f64; 2]) -> (Shared, f64) {
+        let mut s = Shared::new(HlpoParams::default());
+        let c = s.map.cell_of(at).expect("on the map");
+        s.map.goal = vec![c];
+        let q = s.map.centre(c);
+        (s, q[0].hypot(q[1]))
+    }
+
+    #[test]
+    fn a_reacher_stop_near_a_mapped_goal_is_the_episodes() {
+        let (mut s, d) = goal_at([0.3, 0.8]);
+        assert!(d <= REACHER_STOP_WITHIN, "{d}");
+        let mut short = 0;
+        let step = reacher_stop(&mut s, ORIGIN, &mut short);
+        assert!(matches!(step, Some(SkillStep::Act(Action::Stop))));
+        assert_eq!(short, 0);
+        assert_eq!(s.map.goal.len(), 1);
+        assert!(
+            s.log[0].contains(&format!("{d:.2} m from the mapped goal")),
+            "{:?}",
+            s.log
+        );
+    }
+
+    #[test]
+    fn a_reacher_stop_far_from_mapped_goals_restarts_then_hands_back() {
+        let (mut s, d) = goal_at([0.0, 3.0]);
+        assert!((d - 3.0).abs() < 0.1, "{d}");
+        let mut short = 0;
+        // Twice a restart (the caller's), logged with the distance.
+        for k in 1..STOPS_SHORT {
+            assert!(reacher_stop(&mut s, ORIGIN, &mut short).is_none());
+            assert_eq!(short, k);
+            assert!(s
+                .log
+                .last()
+                .unwrap()
+                .ends_with("from the mapped goal: restarted"));
+        }
+        // The third: the call fails and that goal is forgotten.
+        match reacher_stop(&mut s, ORIGIN, &mut short) {
+            Some(SkillStep::Done(Outcome::Failed(why))) => {
+                assert!(why.starts_with("stopped short"), "{why}")
+            }
+            _ => panic!("the third stop short must hand back"),
+        }
+        assert!(s.map.goal.is_empty());
+        // No goal left at all: lost.
+        let mut short = 0;
+        assert!(matches!(
+            reacher_stop(&mut s, ORIGIN, &mut short),
+            Some(SkillStep::Done(Outcome::GoalLost))
+        ));
     }
 }
