@@ -301,8 +301,11 @@ pub struct RlSkill {
 const STOPS_SHORT: usize = 3;
 /// GoalReacher's stop ends the episode only this close (m) to a mapped
 /// goal cell: habitat's view points lie within about 1 m of the object
-/// (the classical reacher stops within `stop_radius`, 0.6 m).
+/// (the classical reacher stops within `stop_radius`, 0.6 m), and with
+/// this frame's goal pixels within `IN_VIEW_WITHIN` of that cell.
 pub const REACHER_STOP_WITHIN: f64 = 1.0;
+/// The classical reacher's "in view" radius (m).
+const IN_VIEW_WITHIN: f64 = 0.75;
 /// Explore's steps outside its room (beyond `area_radius` of an outline-less
 /// centre) before the call ends: a room left is not explored.
 const OUTSIDE_STEPS: usize = 5;
@@ -337,7 +340,7 @@ impl RlSkill {
 
 /// GoalReacher's answer to its policy's stop at `pose`, counting the stops
 /// short in `stopped_short`: the episode's stop within
-/// `REACHER_STOP_WITHIN` of a mapped goal cell; farther, `None` (the
+/// `REACHER_STOP_WITHIN` of a mapped goal cell in view; else `None` (the
 /// caller restarts the policy), or at the `STOPS_SHORT`th the call handed
 /// back with that goal dropped (like the budget: a goal it cannot get to,
 /// or the controller would hand it straight back).
@@ -345,20 +348,33 @@ fn reacher_stop(s: &mut Shared, pose: MapPose, stopped_short: &mut usize) -> Opt
     let Some((d, c)) = s.nearest_goal(pose.at()) else {
         return Some(SkillStep::Done(Outcome::GoalLost));
     };
-    if d <= REACHER_STOP_WITHIN {
+    // In view as the classical reacher means it: this frame's goal pixels
+    // fall near that goal (a false blob mapped earlier is not in view
+    // when the agent stops at it).
+    let q = s.map.centre(c);
+    let in_view = s
+        .map
+        .frame_goal_points
+        .iter()
+        .any(|g| (g[0] - q[0]).hypot(g[1] - q[1]) < IN_VIEW_WITHIN);
+    if d <= REACHER_STOP_WITHIN && in_view {
         s.decide(format!("goal reacher stop, {d:.2} m from the mapped goal"));
         return Some(SkillStep::Act(Action::Stop));
     }
     *stopped_short += 1;
     if *stopped_short >= STOPS_SHORT {
-        let q = s.map.centre(c);
         s.drop_goal_near(q, 1.5);
         return Some(SkillStep::Done(Outcome::Failed(format!(
             "stopped short {d:.2} m from the mapped goal"
         ))));
     }
+    let why = if d <= REACHER_STOP_WITHIN {
+        ", not in view"
+    } else {
+        ""
+    };
     s.decide(format!(
-        "goal reacher stopped {d:.2} m from the mapped goal: restarted"
+        "goal reacher stopped {d:.2} m from the mapped goal{why}: restarted"
     ));
     None
 }
@@ -499,18 +515,21 @@ mod tests {
         theta: 0.0,
     };
 
-    /// A shared state whose map has one goal cell, at `at`.
-    fn goal_at(at: [f64; 2]) -> (Shared, f64) {
+    /// A shared state whose map has one goal cell, at `at`, and this
+    /// frame's goal pixels at `seen`.
+    fn goal_at(at: [f64; 2], seen: &[[f64; 2]]) -> (Shared, f64) {
         let mut s = Shared::new(HlpoParams::default());
         let c = s.map.cell_of(at).expect("on the map");
         s.map.goal = vec![c];
+        s.map.frame_goal_points = seen.to_vec();
         let q = s.map.centre(c);
         (s, q[0].hypot(q[1]))
     }
 
     #[test]
-    fn a_reacher_stop_near_a_mapped_goal_is_the_episodes() {
-        let (mut s, d) = goal_at([0.3, 0.8]);
+    fn a_reacher_stop_near_a_mapped_goal_in_view_is_the_episodes() {
+        // 0.85 m away, goal pixels 0.5 m from it in this frame.
+        let (mut s, d) = goal_at([0.3, 0.8], &[[0.3, 1.3]]);
         assert!(d <= REACHER_STOP_WITHIN, "{d}");
         let mut short = 0;
         let step = reacher_stop(&mut s, ORIGIN, &mut short);
@@ -525,8 +544,19 @@ mod tests {
     }
 
     #[test]
+    fn a_reacher_stop_near_a_mapped_goal_out_of_view_is_a_stop_short() {
+        // The same goal, but this frame's goal pixels 1 m from it.
+        let (mut s, d) = goal_at([0.3, 0.8], &[[1.3, 0.8]]);
+        let mut short = 0;
+        assert!(reacher_stop(&mut s, ORIGIN, &mut short).is_none());
+        assert_eq!(short, 1);
+        let want = format!("stopped {d:.2} m from the mapped goal, not in view: restarted");
+        assert!(s.log[0].ends_with(&want), "{:?}", s.log);
+    }
+
+    #[test]
     fn a_reacher_stop_far_from_mapped_goals_restarts_then_hands_back() {
-        let (mut s, d) = goal_at([0.0, 3.0]);
+        let (mut s, d) = goal_at([0.0, 3.0], &[[0.0, 3.0]]);
         assert!((d - 3.0).abs() < 0.1, "{d}");
         let mut short = 0;
         // Twice a restart (the caller's), logged with the distance.
