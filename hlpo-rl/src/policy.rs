@@ -280,8 +280,9 @@ impl Agent for E2eRl {
 /// stop short of the room, each stop short restarting it; Explore:
 /// the budget, its stop, or the room left; GoalReacher: the budget spent,
 /// no mapped goal left, or its third stop short). GoalReacher's stop is the
-/// episode's when the map has a goal cell within `REACHER_STOP_WITHIN`;
-/// farther, it is a stop short (restarted where it stopped, as PointNav's).
+/// episode's when the map has a goal cell within `REACHER_STOP_WITHIN`
+/// that is in view (`reacher_stop`); otherwise it is a stop short
+/// (restarted where it stopped, as PointNav's).
 pub struct RlSkill {
     kind: Skill,
     runner: PolicyRunner,
