@@ -85,6 +85,9 @@ pub trait Skill: Send {
 
 /// Frontiers this close (m) to where the agent has stood count as seen.
 pub const REACHED: f64 = 0.5;
+/// A goal is in view when this frame's goal pixels fall this close (m) to
+/// it (`Shared::goal_in_view`).
+pub const IN_VIEW_WITHIN: f64 = 0.75;
 
 /// The state every skill works on.
 pub struct Shared {
@@ -204,6 +207,17 @@ impl Shared {
                 ((q[0] - at[0]).hypot(q[1] - at[1]), c)
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// Whether the goal at `q` (a mapped goal cell's centre) is in view:
+    /// this frame's goal pixels fall within `IN_VIEW_WITHIN` of it, not
+    /// anywhere in the picture (a false blob mapped earlier is not in view
+    /// when the agent stands at it).
+    pub fn goal_in_view(&self, q: [f64; 2]) -> bool {
+        self.map
+            .frame_goal_points
+            .iter()
+            .any(|g| (g[0] - q[0]).hypot(g[1] - q[1]) < IN_VIEW_WITHIN)
     }
 
     /// Forgets the goal cells within `r` of `q` (a false or unreachable
@@ -414,14 +428,7 @@ impl Skill for GoalReacher {
                 if let Some(t) = face(pose, q, turn) {
                     return SkillStep::Act(t);
                 }
-                // In view means: this frame's goal pixels fall near that
-                // goal, not anywhere in the picture.
-                let seen_here = s
-                    .map
-                    .frame_goal_points
-                    .iter()
-                    .any(|g| (g[0] - q[0]).hypot(g[1] - q[1]) < 0.75);
-                if seen_here {
+                if s.goal_in_view(q) {
                     let cat = self.category.clone();
                     s.decide(format!("{cat} in view within {d:.2} m: stop"));
                     return SkillStep::Act(Action::Stop);

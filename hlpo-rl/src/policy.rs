@@ -303,10 +303,8 @@ const STOPS_SHORT: usize = 3;
 /// GoalReacher's stop ends the episode only this close (m) to a mapped
 /// goal cell: habitat's view points lie within about 1 m of the object
 /// (the classical reacher stops within `stop_radius`, 0.6 m), and with
-/// this frame's goal pixels within `IN_VIEW_WITHIN` of that cell.
+/// that cell in view (`Shared::goal_in_view`).
 pub const REACHER_STOP_WITHIN: f64 = 1.0;
-/// The classical reacher's "in view" radius (m).
-const IN_VIEW_WITHIN: f64 = 0.75;
 /// Explore's steps outside its room (beyond `area_radius` of an outline-less
 /// centre) before the call ends: a room left is not explored.
 const OUTSIDE_STEPS: usize = 5;
@@ -349,16 +347,9 @@ fn reacher_stop(s: &mut Shared, pose: MapPose, stopped_short: &mut usize) -> Opt
     let Some((d, c)) = s.nearest_goal(pose.at()) else {
         return Some(SkillStep::Done(Outcome::GoalLost));
     };
-    // In view as the classical reacher means it: this frame's goal pixels
-    // fall near that goal (a false blob mapped earlier is not in view
-    // when the agent stops at it).
+    // In view as the classical reacher means it.
     let q = s.map.centre(c);
-    let in_view = s
-        .map
-        .frame_goal_points
-        .iter()
-        .any(|g| (g[0] - q[0]).hypot(g[1] - q[1]) < IN_VIEW_WITHIN);
-    if d <= REACHER_STOP_WITHIN && in_view {
+    if d <= REACHER_STOP_WITHIN && s.goal_in_view(q) {
         s.decide(format!("goal reacher stop, {d:.2} m from the mapped goal"));
         return Some(SkillStep::Act(Action::Stop));
     }
