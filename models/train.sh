@@ -3,7 +3,8 @@
 # the 6 training buildings (virtual seeds 2000-2005, 40 episodes each, split
 # train: disjoint from Table 1's held-out buildings 1-5 and from the
 # statistic's 1000-1059), then each skill with `hlpo train` (2 DD-PPO
-# workers, seed 0), then the run folders' config.json, model.bpk and
+# workers as 2 processes, seed 0: the bytes 2 worker threads write, in
+# about 0.7-0.8 of their time), then the run folders' config.json, model.bpk and
 # curves.png copied into OUT with their SHA256SUMS.
 #   sh models/train.sh [WORK] [OUT]
 # WORK (default /tmp/hlpo-models) keeps the buildings and run folders; a
@@ -23,7 +24,7 @@ train() {
   run=$work/runs/$skill
   resume=
   [ -f "$run/config.json" ] && resume=--resume
-  "$bin/hlpo" train "$skill" --dataset "$work/train/ds" --split train --workers 2 --seed 0 \
+  "$bin/hlpo" train "$skill" --dataset "$work/train/ds" --split train --workers 2 --worker-processes --seed 0 \
     --out "$run" $resume "$@"
 }
 # The recorded settings of every shipped skill (models/README.md).

@@ -179,6 +179,255 @@ pub mod mpi_world {
     }
 }
 
+/// The environment variable that makes a process one of
+/// `hlpo train --worker-processes`'s workers: `RANK/SIZE/SOCKET`.
+pub const LOCAL_WORKER_VARIABLE: &str = "HLPO_TRAIN_WORKER";
+
+/// DD-PPO workers as processes of this machine, without MPI
+/// (`hlpo train --workers N --worker-processes`): the process the user
+/// started is rank 0; it listens on a Unix socket in a private folder and
+/// starts ranks 1.. as copies of itself (same arguments,
+/// `LOCAL_WORKER_VARIABLE` set), which connect and say their rank.
+/// Collectives go through rank 0: it gathers every rank's message in rank
+/// order and sends each the whole. Worker threads share one process's
+/// burn-autodiff lock, so their updates queue; processes each have their
+/// own and update side by side, as under MPI, and take the same steps bit
+/// for bit (the trainer's arithmetic does not know how it is connected).
+#[cfg(unix)]
+pub mod local {
+    use super::{pack, unpack, Processes, LOCAL_WORKER_VARIABLE};
+    use std::io::{Read, Write};
+    use std::os::unix::net::{UnixListener, UnixStream};
+    use std::process::{Child, Command, Stdio};
+    use std::time::Duration;
+
+    /// One end of a local run: rank 0 holds a link to every other rank
+    /// (index rank − 1) and their processes; a worker holds its link to 0.
+    pub struct LocalProcesses {
+        rank: usize,
+        size: usize,
+        links: Vec<UnixStream>,
+        children: Vec<Child>,
+    }
+
+    /// A collective cannot go on without every rank: like an MPI abort,
+    /// the process ends (the run folder keeps its last checkpoint).
+    fn broken(rank: usize, peer: &str, e: std::io::Error) -> ! {
+        eprintln!(
+            "hlpo train (worker process {rank}): the link to {peer} broke ({e}): \
+             a worker process ended; the run stops (continue it with --resume)"
+        );
+        std::process::exit(1)
+    }
+
+    impl LocalProcesses {
+        /// This process's place in a local run: a worker's when
+        /// `LOCAL_WORKER_VARIABLE` is set (it connects to rank 0), else
+        /// rank 0's, starting `size − 1` copies of this process.
+        pub fn join_or_start(size: usize) -> Result<LocalProcesses, String> {
+            match std::env::var(LOCAL_WORKER_VARIABLE) {
+                Ok(v) => Self::connect(&v),
+                Err(_) => Self::start(size),
+            }
+        }
+
+        fn connect(v: &str) -> Result<LocalProcesses, String> {
+            let bad = || format!("{LOCAL_WORKER_VARIABLE}={v}: not RANK/SIZE/SOCKET");
+            let mut parts = v.splitn(3, '/');
+            let rank: usize = parts.next().and_then(|r| r.parse().ok()).ok_or_else(bad)?;
+            let size: usize = parts.next().and_then(|r| r.parse().ok()).ok_or_else(bad)?;
+            let socket = parts.next().ok_or_else(bad)?;
+            if rank == 0 || rank >= size {
+                return Err(bad());
+            }
+            let link = UnixStream::connect(socket).map_err(|e| {
+                format!("worker process {rank}: cannot reach rank 0 at {socket}: {e}")
+            })?;
+            send_to(&mut &link, &(rank as u64).to_le_bytes())
+                .map_err(|e| format!("worker process {rank}: {e}"))?;
+            Ok(LocalProcesses {
+                rank,
+                size,
+                links: vec![link],
+                children: Vec::new(),
+            })
+        }
+
+        fn start(size: usize) -> Result<LocalProcesses, String> {
+            let nonce = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos())
+                .unwrap_or(0);
+            let dir =
+                std::env::temp_dir().join(format!("hlpo-workers-{}-{nonce}", std::process::id()));
+            {
+                use std::os::unix::fs::DirBuilderExt;
+                std::fs::DirBuilder::new()
+                    .mode(0o700)
+                    .create(&dir)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?;
+            }
+            let socket = dir.join("rank0");
+            let joined = Self::start_in(size, &socket);
+            let _ = std::fs::remove_file(&socket);
+            let _ = std::fs::remove_dir(&dir);
+            joined
+        }
+
+        fn start_in(size: usize, socket: &std::path::Path) -> Result<LocalProcesses, String> {
+            let listener =
+                UnixListener::bind(socket).map_err(|e| format!("{}: {e}", socket.display()))?;
+            listener
+                .set_nonblocking(true)
+                .map_err(|e| format!("{}: {e}", socket.display()))?;
+            let exe = std::env::current_exe().map_err(|e| format!("this program's path: {e}"))?;
+            let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+            // RANK/SIZE/ then the path, slashes and all (`splitn(3, '/')`).
+            let path = socket.display().to_string();
+            let mut hub = LocalProcesses {
+                rank: 0,
+                size,
+                links: Vec::new(),
+                children: Vec::new(),
+            };
+            for r in 1..size {
+                let child = Command::new(&exe)
+                    .args(&args)
+                    .env(LOCAL_WORKER_VARIABLE, format!("{r}/{size}/{path}"))
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .spawn()
+                    .map_err(|e| format!("starting worker process {r} ({}): {e}", exe.display()))?;
+                hub.children.push(child);
+            }
+            let mut links: Vec<Option<UnixStream>> = (1..size).map(|_| None).collect();
+            while links.iter().any(Option::is_none) {
+                match listener.accept() {
+                    Ok((link, _)) => {
+                        // A greeting: the rank, framed as every message.
+                        let greeting = link
+                            .set_nonblocking(false)
+                            .and_then(|_| link.set_read_timeout(Some(Duration::from_secs(60))))
+                            .and_then(|_| receive_from(&mut &link))
+                            .map_err(|e| format!("worker link: {e}"))?;
+                        let r = <[u8; 8]>::try_from(greeting.as_slice())
+                            .map_or(usize::MAX, |b| u64::from_le_bytes(b) as usize);
+                        match links.get_mut(r.wrapping_sub(1)) {
+                            Some(slot @ None) => {
+                                link.set_read_timeout(None)
+                                    .map_err(|e| format!("worker link: {e}"))?;
+                                *slot = Some(link);
+                            }
+                            _ => {
+                                return Err(format!(
+                                    "a worker process said it was rank {r} of {size}"
+                                ))
+                            }
+                        }
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                        for (k, child) in hub.children.iter_mut().enumerate() {
+                            if let Ok(Some(status)) = child.try_wait() {
+                                return Err(format!(
+                                    "worker process {} ended ({status}) before it joined the run",
+                                    k + 1
+                                ));
+                            }
+                        }
+                        std::thread::sleep(Duration::from_millis(10));
+                    }
+                    Err(e) => return Err(format!("{}: {e}", socket.display())),
+                }
+            }
+            hub.links = links
+                .into_iter()
+                .map(|l| l.expect("every rank joined"))
+                .collect();
+            Ok(hub)
+        }
+    }
+
+    impl Drop for LocalProcesses {
+        fn drop(&mut self) {
+            // The workers leave the run with rank 0; a killed rank 0's
+            // workers see their link close and end too.
+            self.links.clear();
+            for child in &mut self.children {
+                let _ = child.wait();
+            }
+        }
+    }
+
+    impl Processes for LocalProcesses {
+        fn rank(&self) -> usize {
+            self.rank
+        }
+
+        fn size(&self) -> usize {
+            self.size
+        }
+
+        fn all_gather(&self, bytes: &[u8]) -> Vec<Vec<u8>> {
+            let links = &self.links;
+            if self.rank == 0 {
+                let mut all = vec![bytes.to_vec()];
+                for (k, mut link) in links.iter().enumerate() {
+                    let m = receive_from(&mut link)
+                        .unwrap_or_else(|e| broken(0, &format!("worker {}", k + 1), e));
+                    all.push(m);
+                }
+                let parts: Vec<&[u8]> = all.iter().map(Vec::as_slice).collect();
+                let whole = pack(&parts);
+                for (k, mut link) in links.iter().enumerate() {
+                    send_to(&mut link, &whole)
+                        .unwrap_or_else(|e| broken(0, &format!("worker {}", k + 1), e));
+                }
+                all
+            } else {
+                let mut link = &links[0];
+                send_to(&mut link, bytes).unwrap_or_else(|e| broken(self.rank, "rank 0", e));
+                let whole =
+                    receive_from(&mut link).unwrap_or_else(|e| broken(self.rank, "rank 0", e));
+                let parts = unpack(&whole).unwrap_or_else(|| {
+                    broken(
+                        self.rank,
+                        "rank 0",
+                        std::io::Error::other("a garbled gather"),
+                    )
+                });
+                parts.into_iter().map(<[u8]>::to_vec).collect()
+            }
+        }
+
+        fn broadcast(&self, bytes: Vec<u8>) -> Vec<u8> {
+            if self.rank == 0 {
+                for (k, mut link) in self.links.iter().enumerate() {
+                    send_to(&mut link, &bytes)
+                        .unwrap_or_else(|e| broken(0, &format!("worker {}", k + 1), e));
+                }
+                bytes
+            } else {
+                let mut link = &self.links[0];
+                receive_from(&mut link).unwrap_or_else(|e| broken(self.rank, "rank 0", e))
+            }
+        }
+    }
+
+    // `&UnixStream` reads and writes: the collectives take `&self`.
+    fn send_to(link: &mut &UnixStream, bytes: &[u8]) -> std::io::Result<()> {
+        link.write_all(&(bytes.len() as u64).to_le_bytes())?;
+        link.write_all(bytes)
+    }
+
+    fn receive_from(link: &mut &UnixStream) -> std::io::Result<Vec<u8>> {
+        let mut len = [0u8; 8];
+        link.read_exact(&mut len)?;
+        let mut bytes = vec![0u8; u64::from_le_bytes(len) as usize];
+        link.read_exact(&mut bytes)?;
+        Ok(bytes)
+    }
+}
+
 /// Rank 0's outcome of a step only it performs (file checks, writes), on
 /// every process, so that all stop together instead of the others waiting
 /// in the next collective: rank 0 keeps its own error, the others get its

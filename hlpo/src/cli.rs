@@ -169,10 +169,17 @@ struct TrainArgs {
     #[arg(long, default_value_t = 100_000)]
     steps: u64,
     /// DD-PPO workers, each with the preset's environments: threads of this
-    /// process (default 1), or under `mpirun -np N` (a build with
+    /// process (default 1), processes of this machine with
+    /// --worker-processes, or under `mpirun -np N` (a build with
     /// `--features mpi`) one per MPI process, N.
     #[arg(long)]
     workers: Option<usize>,
+    /// Run the --workers as processes of this machine (this one and
+    /// copies of it, linked by a Unix socket) instead of threads: the same
+    /// steps bit for bit, and faster on CPU, where the threads' updates
+    /// queue on burn-autodiff's process-wide lock.
+    #[arg(long)]
+    worker_processes: bool,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Continue the run in --out from its checkpoint.
@@ -365,7 +372,24 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
 fn train_cmd(a: TrainArgs) -> Result<()> {
     use hlpo_rl::{comm, presets, tasks, train};
     // First: under mpirun, every process must join the one run or stop.
-    let processes = comm::from_launcher().map_err(|e| anyhow::anyhow!(e))?;
+    let mut processes = comm::from_launcher().map_err(|e| anyhow::anyhow!(e))?;
+    if a.worker_processes {
+        if processes.is_some() {
+            bail!("--worker-processes under an MPI launcher: the MPI processes are the workers (leave it out)");
+        }
+        let n = a.workers.unwrap_or(1);
+        if n < 2 {
+            bail!("--worker-processes needs --workers N with N ≥ 2 (got {n})");
+        }
+        #[cfg(unix)]
+        {
+            let local =
+                comm::local::LocalProcesses::join_or_start(n).map_err(|e| anyhow::anyhow!(e))?;
+            processes = Some(Box::new(local));
+        }
+        #[cfg(not(unix))]
+        bail!("--worker-processes needs a Unix system (its workers talk over a Unix socket)");
+    }
     let (rank, world) = processes.as_ref().map_or((0, 1), |p| (p.rank(), p.size()));
     let workers = match (a.workers, &processes) {
         (Some(w), Some(_)) if w != world => bail!(

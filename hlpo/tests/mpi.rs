@@ -8,7 +8,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 const BIN: &str = env!("CARGO_BIN_EXE_hlpo");
@@ -52,32 +52,6 @@ fn ok(out: Output, what: &str) {
     );
 }
 
-fn run_files(run: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    [
-        "model.bpk",
-        "metrics.jsonl",
-        "config.json",
-        "checkpoint/model.bpk",
-        "checkpoint/optimizer.bin",
-        "checkpoint/state.json",
-    ]
-    .iter()
-    .map(|f| (PathBuf::from(f), std::fs::read(run.join(f)).unwrap()))
-    .collect()
-}
-
-fn assert_same_run(a: &Path, b: &Path) {
-    for ((name, x), (_, y)) in run_files(a).into_iter().zip(run_files(b)) {
-        assert!(
-            x == y,
-            "{}: {} and {} differ",
-            name.display(),
-            a.display(),
-            b.display()
-        );
-    }
-}
-
 #[test]
 fn mpi_workers_take_the_steps_of_worker_threads() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,7 +63,7 @@ fn mpi_workers_take_the_steps_of_worker_threads() {
         "threads",
     );
     ok(train(mpirun(2), &ds, &mpi, 3, &[]), "mpirun -np 2");
-    assert_same_run(&threads, &mpi);
+    common::assert_same_run(&threads, &mpi);
     // Both workers' environments are in the checkpoint, and they differ:
     // the identical parameters come from the all-reduce, not from
     // identical experience.
@@ -105,7 +79,7 @@ fn mpi_workers_take_the_steps_of_worker_threads() {
     let resumed = dir.path().join("resumed");
     ok(train(mpirun(2), &ds, &resumed, 1, &[]), "first update");
     ok(train(mpirun(2), &ds, &resumed, 3, &["--resume"]), "resumed");
-    assert_same_run(&threads, &resumed);
+    common::assert_same_run(&threads, &resumed);
     // A thread run can resume an MPI run too (same checkpoint).
     let mixed = dir.path().join("mixed");
     ok(train(mpirun(2), &ds, &mixed, 2, &[]), "two updates");
@@ -119,7 +93,7 @@ fn mpi_workers_take_the_steps_of_worker_threads() {
         ),
         "resumed on threads",
     );
-    assert_same_run(&threads, &mixed);
+    common::assert_same_run(&threads, &mixed);
 }
 
 #[test]

@@ -151,3 +151,32 @@ pub fn virtual_dataset(dir: &Path, seeds: &[u64], per_scene: usize) -> PathBuf {
     export::habitat::write_gz(&ds.join("val/val.json.gz"), &export::habitat::split_file()).unwrap();
     ds
 }
+
+/// The files of a run folder that hold its steps.
+pub fn run_files(run: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    [
+        "model.bpk",
+        "metrics.jsonl",
+        "config.json",
+        "checkpoint/model.bpk",
+        "checkpoint/optimizer.bin",
+        "checkpoint/state.json",
+    ]
+    .iter()
+    .map(|f| (PathBuf::from(f), std::fs::read(run.join(f)).unwrap()))
+    .collect()
+}
+
+/// Two runs that took the same steps: their models, metrics, configs and
+/// checkpoints (parameters, moments, every environment) byte for byte.
+pub fn assert_same_run(a: &Path, b: &Path) {
+    for ((name, x), (_, y)) in run_files(a).into_iter().zip(run_files(b)) {
+        assert!(
+            x == y,
+            "{}: {} and {} differ",
+            name.display(),
+            a.display(),
+            b.display()
+        );
+    }
+}

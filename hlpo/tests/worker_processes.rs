@@ -1,0 +1,192 @@
+//! DD-PPO workers as processes of one machine (`hlpo train --workers 2
+//! --worker-processes`, no MPI): they take the same steps as two worker
+//! threads of one process, bit for bit; runs resume across the two; a
+//! worker process that dies stops the run with a message instead of
+//! leaving rank 0 waiting.
+#![cfg(unix)]
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_hlpo");
+/// cpu-small PointNav with 2 environments per worker: 2 × 2 × 32 steps.
+const PER_UPDATE: u64 = 128;
+
+fn train(ds: &Path, out: &Path, updates: u64, extra: &[&str]) -> Output {
+    Command::new(BIN)
+        .args([
+            "train", "pointnav", "--split", "val", "--envs", "2", "--seed", "3",
+        ])
+        .args(["--workers", "2", "--checkpoint-every", "1", "--steps"])
+        .arg((updates * PER_UPDATE).to_string())
+        .arg("--dataset")
+        .arg(ds)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn ok(out: Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+#[test]
+fn worker_processes_take_the_steps_of_worker_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 5);
+    let threads = dir.path().join("threads");
+    let processes = dir.path().join("processes");
+    ok(train(&ds, &threads, 3, &[]), "threads");
+    ok(
+        train(&ds, &processes, 3, &["--worker-processes"]),
+        "processes",
+    );
+    common::assert_same_run(&threads, &processes);
+    // Both workers' environments are in the checkpoint, and they differ:
+    // rank 1's experience reached rank 0 through the socket.
+    let state: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(processes.join("checkpoint/state.json")).unwrap())
+            .unwrap();
+    let workers = state["workers"].as_array().unwrap();
+    assert_eq!(workers.len(), 2);
+    assert_ne!(workers[0]["envs"], workers[1]["envs"]);
+
+    // Stopped after one update, resumed as processes: the uninterrupted
+    // bytes; and a process run resumed on threads.
+    let resumed = dir.path().join("resumed");
+    ok(
+        train(&ds, &resumed, 1, &["--worker-processes"]),
+        "first update",
+    );
+    ok(
+        train(&ds, &resumed, 3, &["--worker-processes", "--resume"]),
+        "resumed",
+    );
+    common::assert_same_run(&threads, &resumed);
+    let mixed = dir.path().join("mixed");
+    ok(
+        train(&ds, &mixed, 2, &["--worker-processes"]),
+        "two updates",
+    );
+    ok(train(&ds, &mixed, 3, &["--resume"]), "resumed on threads");
+    common::assert_same_run(&threads, &mixed);
+    // Nothing of the run's socket is left behind.
+    let left: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&format!("hlpo-workers-{}-", std::process::id()))
+        })
+        .collect();
+    assert!(left.is_empty());
+}
+
+#[test]
+fn worker_processes_refuse_what_they_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 5);
+    let run = dir.path().join("r");
+    let one = Command::new(BIN)
+        .args(["train", "pointnav", "--split", "val", "--worker-processes"])
+        .arg("--dataset")
+        .arg(&ds)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(!one.status.success());
+    let err = String::from_utf8_lossy(&one.stderr);
+    assert!(
+        err.contains("--worker-processes needs --workers N"),
+        "{err}"
+    );
+    assert!(!run.exists(), "nothing written");
+    // Rank 0's refusal (a run already there) stops the worker process too:
+    // the command returns.
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("config.json"), "{}").unwrap();
+    let out = train(&ds, &run, 1, &["--worker-processes"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("already holds a run"), "{err}");
+    // A worker that cannot join (a garbled rank) is an error naming it.
+    let bad = Command::new(BIN)
+        .args(["train", "pointnav", "--split", "val"])
+        .args(["--workers", "2", "--worker-processes"])
+        .arg("--dataset")
+        .arg(&ds)
+        .arg("--out")
+        .arg(dir.path().join("bad"))
+        .env("HLPO_TRAIN_WORKER", "5/2/tmp/none")
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("HLPO_TRAIN_WORKER=5/2/tmp/none"), "{err}");
+}
+
+/// The worker processes of rank 0 `pid` (their environment names its
+/// socket folder, `hlpo-workers-PID-…`).
+#[cfg(target_os = "linux")]
+fn workers_of(pid: u32) -> Vec<u32> {
+    let mark = format!("hlpo-workers-{pid}-");
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|p| {
+            std::fs::read(format!("/proc/{p}/environ"))
+                .is_ok_and(|env| String::from_utf8_lossy(&env).contains(&mark))
+        })
+        .collect()
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_killed_worker_process_stops_the_run_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 5);
+    let run = dir.path().join("r");
+    let rank0 = Command::new(BIN)
+        .args([
+            "train", "pointnav", "--split", "val", "--envs", "2", "--seed", "3",
+        ])
+        .args(["--workers", "2", "--worker-processes", "--steps", "1000000"])
+        .arg("--dataset")
+        .arg(&ds)
+        .arg("--out")
+        .arg(&run)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the first checkpoint is written both ranks are in the loop.
+    let start = std::time::Instant::now();
+    while !run.join("checkpoint/state.json").exists() {
+        assert!(start.elapsed().as_secs() < 300, "no checkpoint");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let workers = workers_of(rank0.id());
+    assert_eq!(workers.len(), 1, "one worker process besides rank 0");
+    let killed = Command::new("kill")
+        .args(["-9", &workers[0].to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = rank0.wait_with_output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the link to worker 1 broke"), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    // What it had checkpointed resumes.
+    assert!(run.join("checkpoint/state.json").exists());
+}
