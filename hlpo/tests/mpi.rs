@@ -43,26 +43,17 @@ fn train(mut cmd: Command, ds: &Path, out: &Path, updates: u64, extra: &[&str]) 
         .expect("mpirun on the PATH (apt install openmpi-bin)")
 }
 
-fn ok(out: Output, what: &str) {
-    assert!(
-        out.status.success(),
-        "{what}: {}\n{}",
-        String::from_utf8_lossy(&out.stderr),
-        String::from_utf8_lossy(&out.stdout)
-    );
-}
-
 #[test]
 fn mpi_workers_take_the_steps_of_worker_threads() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[4], 5);
     let threads = dir.path().join("threads");
     let mpi = dir.path().join("mpi");
-    ok(
+    common::ok(
         train(Command::new(BIN), &ds, &threads, 3, &["--workers", "2"]),
         "threads",
     );
-    ok(train(mpirun(2), &ds, &mpi, 3, &[]), "mpirun -np 2");
+    common::ok(train(mpirun(2), &ds, &mpi, 3, &[]), "mpirun -np 2");
     common::assert_same_run(&threads, &mpi);
     // Both workers' environments are in the checkpoint, and they differ:
     // the identical parameters come from the all-reduce, not from
@@ -77,13 +68,13 @@ fn mpi_workers_take_the_steps_of_worker_threads() {
 
     // Killed after one update, resumed under MPI: the uninterrupted bytes.
     let resumed = dir.path().join("resumed");
-    ok(train(mpirun(2), &ds, &resumed, 1, &[]), "first update");
-    ok(train(mpirun(2), &ds, &resumed, 3, &["--resume"]), "resumed");
+    common::ok(train(mpirun(2), &ds, &resumed, 1, &[]), "first update");
+    common::ok(train(mpirun(2), &ds, &resumed, 3, &["--resume"]), "resumed");
     common::assert_same_run(&threads, &resumed);
     // A thread run can resume an MPI run too (same checkpoint).
     let mixed = dir.path().join("mixed");
-    ok(train(mpirun(2), &ds, &mixed, 2, &[]), "two updates");
-    ok(
+    common::ok(train(mpirun(2), &ds, &mixed, 2, &[]), "two updates");
+    common::ok(
         train(
             Command::new(BIN),
             &ds,

@@ -30,23 +30,14 @@ fn train(ds: &Path, out: &Path, updates: u64, extra: &[&str]) -> Output {
         .unwrap()
 }
 
-fn ok(out: Output, what: &str) {
-    assert!(
-        out.status.success(),
-        "{what}: {}\n{}",
-        String::from_utf8_lossy(&out.stderr),
-        String::from_utf8_lossy(&out.stdout)
-    );
-}
-
 #[test]
 fn worker_processes_take_the_steps_of_worker_threads() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[4], 5);
     let threads = dir.path().join("threads");
     let processes = dir.path().join("processes");
-    ok(train(&ds, &threads, 3, &[]), "threads");
-    ok(
+    common::ok(train(&ds, &threads, 3, &[]), "threads");
+    common::ok(
         train(&ds, &processes, 3, &["--worker-processes"]),
         "processes",
     );
@@ -63,21 +54,21 @@ fn worker_processes_take_the_steps_of_worker_threads() {
     // Stopped after one update, resumed as processes: the uninterrupted
     // bytes; and a process run resumed on threads.
     let resumed = dir.path().join("resumed");
-    ok(
+    common::ok(
         train(&ds, &resumed, 1, &["--worker-processes"]),
         "first update",
     );
-    ok(
+    common::ok(
         train(&ds, &resumed, 3, &["--worker-processes", "--resume"]),
         "resumed",
     );
     common::assert_same_run(&threads, &resumed);
     let mixed = dir.path().join("mixed");
-    ok(
+    common::ok(
         train(&ds, &mixed, 2, &["--worker-processes"]),
         "two updates",
     );
-    ok(train(&ds, &mixed, 3, &["--resume"]), "resumed on threads");
+    common::ok(train(&ds, &mixed, 3, &["--resume"]), "resumed on threads");
     common::assert_same_run(&threads, &mixed);
     // Nothing of the run's socket is left behind.
     let left: Vec<_> = std::fs::read_dir(std::env::temp_dir())

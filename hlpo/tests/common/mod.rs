@@ -152,6 +152,16 @@ pub fn virtual_dataset(dir: &Path, seeds: &[u64], per_scene: usize) -> PathBuf {
     ds
 }
 
+/// A command that must have succeeded (its output shown if not).
+pub fn ok(out: std::process::Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
 /// The files of a run folder that hold its steps.
 pub fn run_files(run: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     [
