@@ -214,7 +214,7 @@ pub mod local {
     /// the process ends (the run folder keeps its last checkpoint).
     fn broken(rank: usize, peer: &str, e: std::io::Error) -> ! {
         eprintln!(
-            "hlpo train (worker process {rank}): the link to {peer} broke ({e}): \
+            "hlpo train (rank {rank}): the link to {peer} broke ({e}): \
              a worker process ended; the run stops (continue it with --resume)"
         );
         std::process::exit(1)

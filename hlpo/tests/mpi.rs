@@ -55,14 +55,9 @@ fn mpi_workers_take_the_steps_of_worker_threads() {
     );
     common::ok(train(mpirun(2), &ds, &mpi, 3, &[]), "mpirun -np 2");
     common::assert_same_run(&threads, &mpi);
-    // Both workers' environments are in the checkpoint, and they differ:
-    // the identical parameters come from the all-reduce, not from
+    // The identical parameters come from the all-reduce, not from
     // identical experience.
-    let state: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(mpi.join("checkpoint/state.json")).unwrap()).unwrap();
-    let workers = state["workers"].as_array().unwrap();
-    assert_eq!(workers.len(), 2);
-    assert_ne!(workers[0]["envs"], workers[1]["envs"]);
+    common::assert_two_workers_apart(&mpi);
     let metrics = std::fs::read_to_string(mpi.join("metrics.jsonl")).unwrap();
     assert_eq!(metrics.lines().count(), 3);
 

@@ -14,20 +14,37 @@ const BIN: &str = env!("CARGO_BIN_EXE_hlpo");
 /// cpu-small PointNav with 2 environments per worker: 2 × 2 × 32 steps.
 const PER_UPDATE: u64 = 128;
 
+/// The temporary folder (`TMPDIR`) of the run into `out`: rank 0 makes
+/// its socket's folder there.
+fn tmp_of(out: &Path) -> std::path::PathBuf {
+    out.with_extension("tmp")
+}
+
+fn command(ds: &Path, out: &Path, updates: u64, extra: &[&str]) -> Command {
+    let tmp = tmp_of(out);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut c = Command::new(BIN);
+    c.args([
+        "train", "pointnav", "--split", "val", "--envs", "2", "--seed", "3",
+    ])
+    .args(["--workers", "2", "--checkpoint-every", "1", "--steps"])
+    .arg((updates * PER_UPDATE).to_string())
+    .arg("--dataset")
+    .arg(ds)
+    .arg("--out")
+    .arg(out)
+    .args(extra)
+    .env("TMPDIR", tmp);
+    c
+}
+
 fn train(ds: &Path, out: &Path, updates: u64, extra: &[&str]) -> Output {
-    Command::new(BIN)
-        .args([
-            "train", "pointnav", "--split", "val", "--envs", "2", "--seed", "3",
-        ])
-        .args(["--workers", "2", "--checkpoint-every", "1", "--steps"])
-        .arg((updates * PER_UPDATE).to_string())
-        .arg("--dataset")
-        .arg(ds)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .unwrap()
+    command(ds, out, updates, extra).output().unwrap()
+}
+
+/// Whether rank 0 left nothing of its socket in the run's `TMPDIR`.
+fn no_socket_left(out: &Path) -> bool {
+    std::fs::read_dir(tmp_of(out)).unwrap().next().is_none()
 }
 
 #[test]
@@ -42,14 +59,9 @@ fn worker_processes_take_the_steps_of_worker_threads() {
         "processes",
     );
     common::assert_same_run(&threads, &processes);
-    // Both workers' environments are in the checkpoint, and they differ:
-    // rank 1's experience reached rank 0 through the socket.
-    let state: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(processes.join("checkpoint/state.json")).unwrap())
-            .unwrap();
-    let workers = state["workers"].as_array().unwrap();
-    assert_eq!(workers.len(), 2);
-    assert_ne!(workers[0]["envs"], workers[1]["envs"]);
+    // Rank 1's experience reached rank 0 through the socket.
+    common::assert_two_workers_apart(&processes);
+    assert!(no_socket_left(&processes));
 
     // Stopped after one update, resumed as processes: the uninterrupted
     // bytes; and a process run resumed on threads.
@@ -70,17 +82,7 @@ fn worker_processes_take_the_steps_of_worker_threads() {
     );
     common::ok(train(&ds, &mixed, 3, &["--resume"]), "resumed on threads");
     common::assert_same_run(&threads, &mixed);
-    // Nothing of the run's socket is left behind.
-    let left: Vec<_> = std::fs::read_dir(std::env::temp_dir())
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .starts_with(&format!("hlpo-workers-{}-", std::process::id()))
-        })
-        .collect();
-    assert!(left.is_empty());
+    assert!(no_socket_left(&resumed) && no_socket_left(&mixed));
 }
 
 #[test]
@@ -112,13 +114,7 @@ fn worker_processes_refuse_what_they_cannot_run() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("already holds a run"), "{err}");
     // A worker that cannot join (a garbled rank) is an error naming it.
-    let bad = Command::new(BIN)
-        .args(["train", "pointnav", "--split", "val"])
-        .args(["--workers", "2", "--worker-processes"])
-        .arg("--dataset")
-        .arg(&ds)
-        .arg("--out")
-        .arg(dir.path().join("bad"))
+    let bad = command(&ds, &dir.path().join("bad"), 1, &["--worker-processes"])
         .env("HLPO_TRAIN_WORKER", "5/2/tmp/none")
         .output()
         .unwrap();
@@ -148,15 +144,10 @@ fn a_killed_worker_process_stops_the_run_with_a_message() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[4], 5);
     let run = dir.path().join("r");
-    let rank0 = Command::new(BIN)
-        .args([
-            "train", "pointnav", "--split", "val", "--envs", "2", "--seed", "3",
-        ])
-        .args(["--workers", "2", "--worker-processes", "--steps", "1000000"])
-        .arg("--dataset")
-        .arg(&ds)
-        .arg("--out")
-        .arg(&run)
+    // Long enough that the kill comes first (it follows the first
+    // checkpoint, within 50 ms).
+    const UPDATES: u64 = 20;
+    let rank0 = command(&ds, &run, UPDATES, &["--worker-processes"])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -178,6 +169,13 @@ fn a_killed_worker_process_stops_the_run_with_a_message() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("the link to worker 1 broke"), "{err}");
     assert!(err.contains("--resume"), "{err}");
-    // What it had checkpointed resumes.
-    assert!(run.join("checkpoint/state.json").exists());
+    // Resumed from its last checkpoint, it ends where an uninterrupted
+    // run does.
+    common::ok(
+        train(&ds, &run, UPDATES, &["--worker-processes", "--resume"]),
+        "resumed after the kill",
+    );
+    let whole = dir.path().join("whole");
+    common::ok(train(&ds, &whole, UPDATES, &[]), "uninterrupted");
+    common::assert_same_run(&whole, &run);
 }

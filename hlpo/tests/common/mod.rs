@@ -190,3 +190,13 @@ pub fn assert_same_run(a: &Path, b: &Path) {
         );
     }
 }
+
+/// A 2-worker run's checkpoint holds both workers' environments, and they
+/// differ (each worker had its own experience).
+pub fn assert_two_workers_apart(run: &Path) {
+    let state: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("checkpoint/state.json")).unwrap()).unwrap();
+    let workers = state["workers"].as_array().unwrap();
+    assert_eq!(workers.len(), 2);
+    assert_ne!(workers[0]["envs"], workers[1]["envs"]);
+}
