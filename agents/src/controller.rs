@@ -358,13 +358,11 @@ impl Agent for Hlpo {
         }
         let turn = env.config.turn_deg.to_radians();
         let mut collided = false;
-        if let Some((prev, Action::MoveForward)) = self.last {
-            if (prev.a - pose.a).hypot(prev.b - pose.b) < 0.05 {
-                self.shared.map.mark_blocked(prev);
-                self.shared.invalidate_plan();
-                collided = true;
-                self.collisions += 1;
-            }
+        if let Some(prev) = crate::mapping::blocked_forward(self.last, pose) {
+            self.shared.map.mark_blocked(prev);
+            self.shared.invalidate_plan();
+            collided = true;
+            self.collisions += 1;
         }
         if let Some(spec) = &env.config.sensors.depth {
             self.shared

@@ -54,6 +54,19 @@ impl MapPose {
     }
 }
 
+/// Where the last step was a forward that did not move (less than 5 cm
+/// from `last`'s pose to `pose`): that pose, whose way ahead is blocked
+/// (`AgentMap::mark_blocked`). The controller and the training
+/// environments that keep a map read collisions this way.
+pub fn blocked_forward(last: Option<(MapPose, Action)>, pose: MapPose) -> Option<MapPose> {
+    match last {
+        Some((prev, Action::MoveForward)) if (prev.a - pose.a).hypot(prev.b - pose.b) < 0.05 => {
+            Some(prev)
+        }
+        _ => None,
+    }
+}
+
 /// Whether `p` and `q` are less than `r` apart: exactly
 /// `hypot(dx, dy) < r`, with the square root and libm's call only for
 /// pairs within 1e-12 of the boundary (the frontier filter asks this of

@@ -5,6 +5,7 @@
 pub mod comm;
 pub mod curves;
 pub mod flat;
+pub mod mapcrop;
 pub mod nets;
 pub mod policy;
 pub mod ppo;

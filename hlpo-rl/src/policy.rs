@@ -158,14 +158,17 @@ impl PolicyRunner {
         self.first = true;
     }
 
-    /// The policy's action for `obs` (rendered at `width × height`) and
-    /// its vector input, sampled as habitat's evaluation does.
+    /// The policy's action for `obs` (rendered at `width × height`), its
+    /// vector input and the planes its image has after the camera's (the
+    /// map crop of a `cpu-small-map` preset; else empty), sampled as
+    /// habitat's evaluation does.
     pub fn act(
         &mut self,
         obs: &Observation,
         width: usize,
         height: usize,
         vector: &[f32],
+        extra_planes: &[f32],
         category: &str,
     ) -> Action {
         let p = &self.policy.preset;
@@ -187,6 +190,7 @@ impl PolicyRunner {
         };
         let mut frame = Vec::with_capacity(p.net.frame_size());
         crate::tasks::encode_image(p, &resized, &mut frame);
+        frame.extend_from_slice(extra_planes);
         let d = &self.policy.device;
         let inputs = Inputs::from_host(
             &p.net,
@@ -267,6 +271,7 @@ impl Agent for E2eRl {
             TRAINED_WIDTH,
             TRAINED_HEIGHT,
             &v,
+            &[],
             &env.episode.object_category,
         )
     }
@@ -325,6 +330,17 @@ impl RlSkill {
             stopped_short: 0,
             outside: 0,
         }
+    }
+
+    /// The crop of the controller's map a `cpu-small-map` network reads
+    /// (empty for the others), with the point goal `goal`.
+    fn map_crop(&self, s: &Shared, pose: MapPose, goal: [f32; 3]) -> Vec<f32> {
+        let p = &self.runner.policy.preset;
+        let mut crop = Vec::new();
+        if p.image.map {
+            crate::mapcrop::map_crop(&s.map, pose, goal, p.net.width, p.net.height, &mut crop);
+        }
+        crop
     }
 
     /// The call's budget: its training episode's length.
@@ -420,9 +436,10 @@ impl agents::skills::Skill for RlSkill {
                 };
                 self.steps += 1;
                 let v = point_goal(pose, room.center);
+                let crop = self.map_crop(s, pose, v);
                 match self
                     .runner
-                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category)
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &crop, &category)
                 {
                     // The policy's stop ends the skill, not the episode.
                     Action::Stop
@@ -459,7 +476,7 @@ impl agents::skills::Skill for RlSkill {
                 let v = gps_compass_from(pose, origin);
                 match self
                     .runner
-                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category)
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &[], &category)
                 {
                     Action::Stop => SkillStep::Done(Outcome::Explored),
                     a => SkillStep::Act(a),
@@ -473,7 +490,7 @@ impl agents::skills::Skill for RlSkill {
                 let v = gps_compass_from(pose, origin);
                 let a = self
                     .runner
-                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &category);
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &[], &category);
                 if a != Action::Stop {
                     return SkillStep::Act(a);
                 }
@@ -490,6 +507,7 @@ impl agents::skills::Skill for RlSkill {
                 TRAINED_WIDTH,
                 TRAINED_HEIGHT,
                 &gps_compass(obs),
+                &[],
                 &category,
             )),
         }

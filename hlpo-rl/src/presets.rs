@@ -49,17 +49,24 @@ pub struct ImageInputs {
     pub rgb: bool,
     pub depth: bool,
     pub goal_mask: bool,
+    /// An egocentric crop of the agent's own map after the camera planes
+    /// (`mapcrop`; the `cpu-small-map` presets). Left out of the JSON when
+    /// off, so the other presets' config bytes stay as they were.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub map: bool,
 }
 
 const RGBD: ImageInputs = ImageInputs {
     rgb: true,
     depth: true,
     goal_mask: false,
+    map: false,
 };
 const DEPTH_AND_GOAL_MASK: ImageInputs = ImageInputs {
     rgb: false,
     depth: true,
     goal_mask: true,
+    map: false,
 };
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -73,7 +80,7 @@ pub struct Preset {
     pub envs: usize,
 }
 
-pub const PRESETS: &[&str] = &["cpu-small", "paper"];
+pub const PRESETS: &[&str] = &["cpu-small", "cpu-small-depth", "cpu-small-map", "paper"];
 
 /// Vector inputs: PointNav the point goal (ρ, cos φ, sin φ); the others
 /// GPS (2) and compass (cos, sin).
@@ -84,14 +91,31 @@ fn vector_inputs(skill: Skill) -> usize {
     }
 }
 
+/// Whether `preset` exists for `skill`: `cpu-small-map` is PointNav's
+/// (its crop draws the point goal).
+pub fn preset_for(name: &str, skill: Skill) -> Result<Preset, String> {
+    if name == "cpu-small-map" && skill != Skill::PointNav {
+        return Err(format!(
+            "preset cpu-small-map is for pointnav (its map crop draws the point goal), not {}",
+            skill.name()
+        ));
+    }
+    preset(name, skill).ok_or_else(|| format!("unknown preset {name:?} ({})", PRESETS.join(", ")))
+}
+
+/// `cpu-small-depth` and `cpu-small-map` are `cpu-small` without RGB (the
+/// virtual buildings' flat colours are not a reconstruction's), the
+/// second with the map crop.
 pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
-    let paper = match name {
-        "paper" => true,
-        "cpu-small" => false,
+    let (paper, no_rgb, map) = match name {
+        "paper" => (true, false, false),
+        "cpu-small" => (false, false, false),
+        "cpu-small-depth" => (false, true, false),
+        "cpu-small-map" => (false, true, true),
         _ => return None,
     };
     // The supplementary table: input, recurrent core, environments.
-    let (image, (w, h), rnn, layers, envs) = match skill {
+    let (mut image, (w, h), rnn, layers, envs) = match skill {
         Skill::PointNav => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
         Skill::Explore => (RGBD, (320, 240), RnnKind::Gru, 2, 20),
         Skill::Reacher => (DEPTH_AND_GOAL_MASK, (128, 96), RnnKind::Lstm, 1, 28),
@@ -99,7 +123,12 @@ pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
         // baseline, RGBD with the goal category embedded.
         Skill::E2e => (RGBD, (160, 120), RnnKind::Lstm, 2, 22),
     };
-    let channels = image.rgb as usize * 3 + image.depth as usize + image.goal_mask as usize;
+    image.map = map;
+    image.rgb &= !no_rgb;
+    let channels = image.rgb as usize * 3
+        + image.depth as usize
+        + image.goal_mask as usize
+        + if map { crate::mapcrop::MAP_CHANNELS } else { 0 };
     let (w, h, base, compress, visual, hidden, envs) = if paper {
         (w, h, 32, 32, 512, 512, envs)
     } else {

@@ -19,6 +19,7 @@
 //! resumed run continues exactly.
 
 use crate::presets::{Preset, Skill};
+use agents::mapping::{AgentMap, MapParams, MapPose};
 use scene::rng::SplitMix64;
 use sim::dataset::Episode;
 use sim::env::{Action, Env, GoalField, SimConfig, SuccessRule};
@@ -43,6 +44,10 @@ pub struct TaskParams {
     /// collisions than far goals repay, learn to stop at once.
     pub curriculum_start: f64,
     pub curriculum_steps: u64,
+    /// The environment keeps the agent's own map (for a network that reads
+    /// a crop of it: `ImageInputs::map`). Left out of the JSON when off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub agent_map: bool,
 }
 
 impl TaskParams {
@@ -70,6 +75,7 @@ impl TaskParams {
             slack: 0.01,
             curriculum_start: 2.5,
             curriculum_steps: 200_000,
+            agent_map: false,
         };
         match skill {
             Skill::PointNav | Skill::Explore => base,
@@ -196,6 +202,10 @@ pub struct TaskState {
     pub seen: Vec<u64>,
     pub seen_cells: usize,
     pub prev_action: i64,
+    /// The episode's actions so far, where the environment keeps a map
+    /// (restoring replays them to rebuild it). Left out when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actions: Vec<u8>,
 }
 
 pub struct TaskEnv {
@@ -217,6 +227,25 @@ pub struct TaskEnv {
     /// Environment steps the run has taken (the curriculum's clock, set
     /// by the trainer before each rollout).
     pub run_steps: u64,
+    /// The agent's own map of this episode (`TaskParams::agent_map`), the
+    /// last pose and action (a forward that did not move marks the way
+    /// blocked, as in the controller) and the episode's actions.
+    map: Option<AgentMap>,
+    /// The pose of the frame last put on the map.
+    mapped_pose: Option<MapPose>,
+    last: Option<(MapPose, Action)>,
+    actions: Vec<u8>,
+}
+
+/// The map a training environment keeps: the controller's cells and
+/// heights, every depth pixel of the (small) training camera, and room
+/// for PointNav's 10 m goals around the start.
+pub fn training_map_params() -> MapParams {
+    MapParams {
+        half_extent: 16.0,
+        stride: 1,
+        ..MapParams::default()
+    }
 }
 
 /// The sensors a preset's network reads (the semantic camera only for
@@ -336,10 +365,15 @@ impl TaskEnv {
             seen_cells: 0,
             prev_action: 0,
             run_steps: 0,
+            map: None,
+            mapped_pose: None,
+            last: None,
+            actions: Vec::new(),
         };
-        if skill == Skill::Explore {
+        if skill == Skill::Explore || t.params.agent_map {
             let first = t.env.observe();
             t.start_seen(&first);
+            t.start_map(&first);
         }
         Ok(t)
     }
@@ -360,6 +394,38 @@ impl TaskEnv {
         self.env.observe()
     }
 
+    /// A fresh map for a new episode (where the task keeps one), with the
+    /// first frame on it.
+    fn start_map(&mut self, first: &Observation) {
+        self.actions.clear();
+        self.last = None;
+        self.mapped_pose = None;
+        self.map = self
+            .params
+            .agent_map
+            .then(|| AgentMap::new(training_map_params()));
+        self.map_frame(first);
+    }
+
+    /// Puts `obs` (after the last action) on the map, as the controller
+    /// does: a forward that did not move marks the way ahead blocked.
+    fn map_frame(&mut self, obs: &Observation) {
+        let (Some(map), Some(spec)) = (&mut self.map, &self.config.sensors.depth) else {
+            return;
+        };
+        let pose = MapPose::from_obs(obs);
+        if let Some(prev) = agents::mapping::blocked_forward(self.last, pose) {
+            map.mark_blocked(prev);
+        }
+        map.update(obs, spec, spec.camera.position[1], pose);
+        self.mapped_pose = Some(pose);
+    }
+
+    /// The agent's own map of this episode, where the task keeps one.
+    pub fn agent_map(&self) -> Option<&AgentMap> {
+        self.map.as_ref()
+    }
+
     /// The privileged teacher's action from the current state: the oracle
     /// down the task's own goal field (point goal, or the nearest view
     /// point for GoalReacher and E2E). Explore has no goal field, so none.
@@ -373,9 +439,15 @@ impl TaskEnv {
     /// next episode's first when it ended).
     pub fn step(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
         let before = self.env.distance;
+        let pose_before = self.mapped_pose;
         self.env.step(action);
         self.prev_action = 1 + action as i64;
         let mut obs = self.env.observe();
+        if let Some(pose) = pose_before {
+            self.last = Some((pose, action));
+            self.actions.push(action as u8);
+            self.map_frame(&obs);
+        }
         let mut reward = -self.params.slack;
         match self.skill {
             Skill::Explore => {
@@ -433,6 +505,7 @@ impl TaskEnv {
         self.prev_action = 0;
         let first = self.env.observe();
         self.start_seen(&first);
+        self.start_map(&first);
         first
     }
 
@@ -508,6 +581,7 @@ impl TaskEnv {
             seen: self.seen.clone(),
             seen_cells: self.seen_cells,
             prev_action: self.prev_action,
+            actions: self.actions.clone(),
         }
     }
 
@@ -564,6 +638,19 @@ impl TaskEnv {
                 cells.div_ceil(64)
             ));
         }
+        // The episode as it began, to replay the map on.
+        let replay = if params.agent_map {
+            let e = Env::new(
+                scene_arc.clone(),
+                config.clone(),
+                episode.clone(),
+                goal.clone(),
+                category_id,
+            );
+            Some(e.map_err(|e| e.to_string())?)
+        } else {
+            None
+        };
         let mut env = Env::new(scene_arc, config.clone(), episode, goal, category_id)
             .map_err(|e| e.to_string())?;
         env.position = s.position;
@@ -573,7 +660,7 @@ impl TaskEnv {
         env.path_length = s.path_length;
         env.start_distance = s.start_distance;
         env.distance = env.goal.at(&env.scene, env.position);
-        Ok(TaskEnv {
+        let mut t = TaskEnv {
             skill,
             params,
             config,
@@ -588,7 +675,47 @@ impl TaskEnv {
             seen_cells: s.seen_cells,
             prev_action: s.prev_action,
             run_steps: 0,
-        })
+            map: None,
+            mapped_pose: None,
+            last: None,
+            actions: Vec::new(),
+        };
+        if let Some(fresh) = replay {
+            t.replay_map(s, fresh)?;
+        }
+        Ok(t)
+    }
+
+    /// Rebuilds the episode's map by replaying its actions from its start
+    /// in `fresh` (the environment as it was at the episode's first step);
+    /// they must lead to the saved pose.
+    fn replay_map(&mut self, s: &TaskState, mut fresh: Env) -> Result<(), String> {
+        let first = fresh.observe();
+        self.start_map(&first);
+        for &a in &s.actions {
+            let action = *crate::train::ACTIONS
+                .get(a as usize)
+                .ok_or_else(|| format!("checkpoint holds action {a}, not one of 0–3"))?;
+            let before = self.mapped_pose;
+            fresh.step(action);
+            self.last = before.map(|p| (p, action));
+            self.actions.push(a);
+            let obs = fresh.observe();
+            self.map_frame(&obs);
+        }
+        // Within float noise: a hand-made state's yaw may be written out
+        // (−π/2) rather than read back from its start rotation.
+        let off = (0..3)
+            .map(|i| (fresh.position[i] - s.position[i]).abs())
+            .fold(0.0, f64::max);
+        let turn = fresh.yaw - s.yaw;
+        if off > 1e-6 || turn.sin().atan2(turn.cos()).abs() > 1e-9 || fresh.steps != s.steps {
+            return Err(format!(
+                "checkpoint's {} actions do not lead from the episode's start to its saved pose",
+                s.actions.len()
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -830,6 +957,16 @@ impl TaskEnv {
         frame: &mut Vec<f32>,
         vector: &mut Vec<f32>,
     ) {
-        encode(preset, &self.env, self.goal, obs, frame, vector)
+        let v0 = vector.len();
+        encode(preset, &self.env, self.goal, obs, frame, vector);
+        if preset.image.map {
+            let map = self
+                .map
+                .as_ref()
+                .expect("a preset with a map input trains on a task that keeps one");
+            let pose = self.mapped_pose.expect("the map has this frame on it");
+            let goal = [vector[v0], vector[v0 + 1], vector[v0 + 2]];
+            crate::mapcrop::map_crop(map, pose, goal, preset.net.width, preset.net.height, frame);
+        }
     }
 }

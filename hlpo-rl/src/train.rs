@@ -633,6 +633,18 @@ impl Trainer {
                 p.envs, p.ppo.minibatches
             )));
         }
+        if config.task.agent_map != p.image.map {
+            return Err(TrainError::Setup(format!(
+                "preset {} {} a map input but the task {} a map: they must agree",
+                p.name,
+                if p.image.map { "has" } else { "has no" },
+                if config.task.agent_map {
+                    "keeps"
+                } else {
+                    "keeps no"
+                }
+            )));
+        }
         let camera_height = data
             .scenes
             .first()

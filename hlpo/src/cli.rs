@@ -112,6 +112,12 @@ impl SkillArg {
 enum PresetArg {
     /// Small images and networks for a laptop-class CPU.
     CpuSmall,
+    /// cpu-small without RGB (depth only; GoalReacher's is already).
+    CpuSmallDepth,
+    /// cpu-small-depth with an egocentric crop of the agent's own map
+    /// stacked on the image (PointNav only; a named variant, not the
+    /// paper's input).
+    CpuSmallMap,
     /// The paper's supplementary settings.
     Paper,
 }
@@ -401,9 +407,11 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     let skill = a.skill.skill();
     let preset_name = match a.preset {
         PresetArg::CpuSmall => "cpu-small",
+        PresetArg::CpuSmallDepth => "cpu-small-depth",
+        PresetArg::CpuSmallMap => "cpu-small-map",
         PresetArg::Paper => "paper",
     };
-    let mut preset = presets::preset(preset_name, skill).expect("every PresetArg is a preset");
+    let mut preset = presets::preset_for(preset_name, skill).map_err(|e| anyhow::anyhow!(e))?;
     if let Some(n) = a.envs {
         preset.envs = n;
     }
@@ -435,7 +443,10 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = train::load_data(&a.dataset, &a.split, &scenes_dir, &agent_model, skill)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.dataset.display()))?;
     let config = train::TrainConfig {
-        task: tasks::TaskParams::for_skill(skill),
+        task: tasks::TaskParams {
+            agent_map: preset.image.map,
+            ..tasks::TaskParams::for_skill(skill)
+        },
         preset,
         workers,
         seed: a.seed,

@@ -38,22 +38,105 @@ fn pointnav_state(at: [f64; 2], goal: [f64; 2]) -> TaskState {
         seen: Vec::new(),
         seen_cells: 0,
         prev_action: 0,
+        actions: Vec::new(),
     }
 }
 
 fn small(skill: Skill) -> presets::Preset {
-    let mut p = presets::preset("cpu-small", skill).unwrap();
+    small_preset("cpu-small", skill)
+}
+
+fn small_preset(name: &str, skill: Skill) -> presets::Preset {
+    let mut p = presets::preset_for(name, skill).unwrap();
     p.envs = 2;
     p.ppo.rollout = 8;
     p
 }
 
 fn env_for(data: &Arc<TaskData>, skill: Skill, s: &TaskState) -> TaskEnv {
-    let p = small(skill);
-    let params = TaskParams::for_skill(skill);
+    restored(data, &small(skill), s).unwrap()
+}
+
+/// The environment of `preset`'s task saved as `s`.
+fn restored(data: &Arc<TaskData>, p: &presets::Preset, s: &TaskState) -> Result<TaskEnv, String> {
+    let params = TaskParams {
+        agent_map: p.image.map,
+        ..TaskParams::for_skill(p.skill)
+    };
     let cam = data.scenes[0].agent.camera_height;
-    let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, cam));
-    TaskEnv::restore(skill, params, sim, data.clone(), s).unwrap()
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(p, &params, cam));
+    TaskEnv::restore(p.skill, params, sim, data.clone(), s)
+}
+
+#[test]
+fn a_map_keeping_environment_maps_the_room_and_restores_its_map_by_replay() {
+    use agents::mapping::{FREE, OBSTACLE};
+    let dir = tempfile::tempdir().unwrap();
+    let data = box_data(dir.path());
+    let p = small_preset("cpu-small-map", Skill::PointNav);
+    // At (2, 2) of the 10 × 4 m room facing +X, goal far off; the yaw
+    // bit for bit as the simulator reads it from the start rotation (as
+    // in every state a run saves).
+    let mut start = pointnav_state([2.0, 2.0], [8.0, 1.0]);
+    start.yaw = sim::env::yaw_of(start.start_rotation);
+    let mut env = restored(&data, &p, &start).unwrap();
+    for _ in 0..12 {
+        env.step(Action::TurnLeft);
+    }
+    // The start frame: a to the right (+Z here), b forward (+X).
+    let world = |q: [f64; 2]| [2.0 + q[1], 2.0 + q[0]];
+    let map = env.agent_map().expect("the task keeps a map");
+    let (mut obstacles, mut free) = (0, 0);
+    for (c, &st) in map.state.iter().enumerate() {
+        let [x, z] = world(map.centre(c));
+        // The walls within the depth range (x = 0, z = 0, z = 4; x = 10
+        // and the bed are 6.5–8 m away).
+        let to_wall = x.abs().min(z.abs()).min((4.0 - z).abs());
+        if st == OBSTACLE {
+            obstacles += 1;
+            assert!(to_wall < 0.1, "obstacle at ({x:.2}, {z:.2})");
+        } else if st == FREE {
+            free += 1;
+            assert!(
+                (-0.05..10.05).contains(&x) && (-0.05..4.05).contains(&z),
+                "free at ({x:.2}, {z:.2}) outside the room"
+            );
+        }
+    }
+    // About 4 + 2·(2 + 5)… m of wall at 5 cm cells; floor within 5 m.
+    assert!(obstacles > 150, "{obstacles} obstacle cells");
+    assert!(free as f64 * 0.0025 > 12.0, "{free} free cells");
+    // Into the x = 0 wall: half a turn, then forwards until blocked.
+    for _ in 0..6 {
+        env.step(Action::TurnLeft);
+    }
+    for _ in 0..12 {
+        env.step(Action::MoveForward);
+    }
+    let s = env.state();
+    assert!(s.collisions > 0, "the walk never hit the wall");
+    assert_eq!(s.actions.len(), 30);
+    let back = restored(&data, &p, &s).unwrap();
+    assert!(
+        back.agent_map().unwrap().state == env.agent_map().unwrap().state,
+        "the replayed map differs"
+    );
+    let encode = |e: &TaskEnv| {
+        let (mut f, mut v) = (Vec::new(), Vec::new());
+        e.encode(&p, &e.observe(), &mut f, &mut v);
+        (f, v)
+    };
+    let (frame, vector) = encode(&env);
+    assert_eq!(frame.len(), p.net.frame_size());
+    assert_eq!(encode(&back), (frame, vector));
+    // Actions that do not lead to the saved pose are refused.
+    let mut bad = s.clone();
+    bad.actions.truncate(20);
+    let e = restored(&data, &p, &bad).err().unwrap();
+    assert!(e.contains("do not lead"), "{e}");
+    bad.actions = vec![9; 30];
+    let e = restored(&data, &p, &bad).err().unwrap();
+    assert!(e.contains("action 9"), "{e}");
 }
 
 #[test]
@@ -248,10 +331,17 @@ fn the_teacher_term_pulls_the_policy_towards_the_teacher() {
 }
 
 fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
-    let preset = small(skill);
+    config_for("cpu-small", skill, workers, updates)
+}
+
+fn config_for(preset: &str, skill: Skill, workers: usize, updates: u64) -> TrainConfig {
+    let preset = small_preset(preset, skill);
     let per = (workers * preset.envs * preset.ppo.rollout) as u64;
     TrainConfig {
-        task: TaskParams::for_skill(skill),
+        task: TaskParams {
+            agent_map: preset.image.map,
+            ..TaskParams::for_skill(skill)
+        },
         preset,
         workers,
         seed: 3,
@@ -303,10 +393,11 @@ fn dd_ppo_workers_keep_identical_parameters() {
 }
 
 fn run(dir: &Path, data: &Arc<TaskData>, updates: u64, resume: bool) -> Trainer {
-    run_skill(Skill::PointNav, dir, data, updates, resume)
+    run_skill("cpu-small", Skill::PointNav, dir, data, updates, resume)
 }
 
 fn run_skill(
+    preset: &str,
     skill: Skill,
     dir: &Path,
     data: &Arc<TaskData>,
@@ -314,7 +405,7 @@ fn run_skill(
     resume: bool,
 ) -> Trainer {
     let opts = RunOptions {
-        config: config(skill, 1, updates),
+        config: config_for(preset, skill, 1, updates),
         out: dir.to_owned(),
         resume,
         device: burn::tensor::Device::flex(),
@@ -327,14 +418,20 @@ fn run_skill(
 fn resume_continues_to_the_numbers_of_an_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
     let data = pointnav_data(dir.path());
-    for skill in [Skill::PointNav, Skill::Explore] {
-        resumes_exactly(skill, &dir.path().join(skill.name()), &data);
+    for (preset, skill) in [
+        ("cpu-small", Skill::PointNav),
+        ("cpu-small", Skill::Explore),
+        // The map is rebuilt from the checkpoint's actions.
+        ("cpu-small-map", Skill::PointNav),
+    ] {
+        let folder = dir.path().join(format!("{preset}-{}", skill.name()));
+        resumes_exactly(preset, skill, &folder, &data);
     }
 }
 
-fn resumes_exactly(skill: Skill, dir: &Path, data: &Arc<TaskData>) {
+fn resumes_exactly(preset: &str, skill: Skill, dir: &Path, data: &Arc<TaskData>) {
     let run = |dir: &Path, data: &Arc<TaskData>, updates, resume| {
-        run_skill(skill, dir, data, updates, resume)
+        run_skill(preset, skill, dir, data, updates, resume)
     };
     let straight = dir.join("straight");
     let again = dir.join("again");
@@ -421,11 +518,26 @@ fn bad_runs_are_refused_with_the_reason() {
         device: burn::tensor::Device::flex(),
         processes: None,
     };
-    let e = train::run(opts, data, &mut |_| {})
+    let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
         .unwrap()
         .to_string();
     assert!(e.contains("none/config.json"), "{e}");
+    // A map input on a task that keeps no map (or the other way round).
+    let mut c = config_for("cpu-small-map", Skill::PointNav, 1, 1);
+    c.task.agent_map = false;
+    let e = Trainer::new(c, data.clone(), burn::tensor::Device::flex())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("must agree"), "{e}");
+    let mut c = config(Skill::PointNav, 1, 1);
+    c.task.agent_map = true;
+    let e = Trainer::new(c, data, burn::tensor::Device::flex())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("must agree"), "{e}");
 }
 
 #[test]
@@ -456,6 +568,10 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
         (
             vec!["train", "pointnav", "--teacher-coef", "1"],
             "without --teacher-steps",
+        ),
+        (
+            vec!["train", "explore", "--preset", "cpu-small-map"],
+            "preset cpu-small-map is for pointnav",
         ),
         (
             vec![
@@ -509,12 +625,20 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[4], 6);
     let mut policies = Vec::new();
-    for skill in ["pointnav", "explore", "reacher", "e2e"] {
-        let run = dir.path().join(format!("run-{skill}"));
+    for (skill, preset) in [
+        ("pointnav", "cpu-small"),
+        ("explore", "cpu-small"),
+        ("reacher", "cpu-small"),
+        ("e2e", "cpu-small"),
+        ("pointnav", "cpu-small-map"),
+    ] {
+        let run = dir.path().join(format!("run-{skill}-{preset}"));
         let out = std::process::Command::new(bin)
             .args([
                 "train",
                 skill,
+                "--preset",
+                preset,
                 "--split",
                 "val",
                 "--envs",
@@ -558,6 +682,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         }
         cmd.output().unwrap()
     };
+    let map_pointnav = policies.pop().unwrap();
     let out = eval("e2e-rl,2rl,hlpo,hlpo-map-rl", &policies);
     assert!(
         out.status.success(),
@@ -573,6 +698,16 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         let steps = r["steps"].as_f64().unwrap();
         assert!((1.0..=500.0).contains(&steps), "{name}: {steps}");
     }
+    // PointNav reading a crop of the controller's map.
+    let with_map = [map_pointnav, policies[1].clone(), policies[2].clone()];
+    let out = eval("hlpo", &with_map);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rows["episodes"], 3, "{rows}");
     // The hlpo agent without its PointNav policy, and a run given as the
     // wrong skill.
     let out = eval("hlpo", &policies[1..]);
