@@ -693,7 +693,7 @@ impl TaskEnv {
         let first = fresh.observe();
         self.start_map(&first);
         for &a in &s.actions {
-            let action = *crate::train::ACTIONS
+            let action = *ACTIONS
                 .get(a as usize)
                 .ok_or_else(|| format!("checkpoint holds action {a}, not one of 0–3"))?;
             let before = self.mapped_pose;
@@ -718,6 +718,15 @@ impl TaskEnv {
         Ok(())
     }
 }
+
+/// The skills' actions, by the id the networks' logits and a checkpoint's
+/// episode actions use (habitat's).
+pub const ACTIONS: [Action; 4] = [
+    Action::Stop,
+    Action::MoveForward,
+    Action::TurnLeft,
+    Action::TurnRight,
+];
 
 type Sampled = (Env, usize, Option<usize>, [f64; 3]);
 

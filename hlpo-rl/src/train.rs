@@ -484,15 +484,8 @@ pub fn sample_action(logits: &[f32], rng: &mut SplitMix64) -> (Action, f32) {
         }
     }
     let lp = (logits[pick] as f64 - m - z.ln()) as f32;
-    (ACTIONS[pick], lp)
+    (crate::tasks::ACTIONS[pick], lp)
 }
-
-pub const ACTIONS: [Action; 4] = [
-    Action::Stop,
-    Action::MoveForward,
-    Action::TurnLeft,
-    Action::TurnRight,
-];
 
 fn step_envs(
     envs: &mut [TaskEnv],
