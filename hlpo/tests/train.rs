@@ -103,7 +103,8 @@ fn a_map_keeping_environment_maps_the_room_and_restores_its_map_by_replay() {
             );
         }
     }
-    // About 4 + 2·(2 + 5)… m of wall at 5 cm cells; floor within 5 m.
+    // Metres of wall within the 5 m range (x = 0 all 4 m of it, z = 0 and
+    // z = 4 out to x ≈ 6.6) at 5 cm cells: hundreds; 12 m² of floor at least.
     assert!(obstacles > 150, "{obstacles} obstacle cells");
     assert!(free as f64 * 0.0025 > 12.0, "{free} free cells");
     // Into the x = 0 wall: half a turn, then forwards until blocked.
