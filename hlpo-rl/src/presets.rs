@@ -91,8 +91,8 @@ fn vector_inputs(skill: Skill) -> usize {
     }
 }
 
-/// Whether `preset` exists for `skill`: `cpu-small-map` is PointNav's
-/// (its crop draws the point goal).
+/// Preset `name` for `skill`, or why there is none: `cpu-small-map` is
+/// PointNav's only (its crop draws the point goal).
 pub fn preset_for(name: &str, skill: Skill) -> Result<Preset, String> {
     if name == "cpu-small-map" && skill != Skill::PointNav {
         return Err(format!(
