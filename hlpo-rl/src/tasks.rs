@@ -227,13 +227,11 @@ pub struct TaskEnv {
     /// Environment steps the run has taken (the curriculum's clock, set
     /// by the trainer before each rollout).
     pub run_steps: u64,
-    /// The agent's own map of this episode (`TaskParams::agent_map`), the
-    /// last pose and action (a forward that did not move marks the way
-    /// blocked, as in the controller) and the episode's actions.
+    /// The agent's own map of this episode (`TaskParams::agent_map`) and
+    /// the episode's actions.
     map: Option<AgentMap>,
     /// The pose of the frame last put on the map.
     mapped_pose: Option<MapPose>,
-    last: Option<(MapPose, Action)>,
     actions: Vec<u8>,
 }
 
@@ -367,7 +365,6 @@ impl TaskEnv {
             run_steps: 0,
             map: None,
             mapped_pose: None,
-            last: None,
             actions: Vec::new(),
         };
         if skill == Skill::Explore || t.params.agent_map {
@@ -398,23 +395,33 @@ impl TaskEnv {
     /// first frame on it.
     fn start_map(&mut self, first: &Observation) {
         self.actions.clear();
-        self.last = None;
         self.mapped_pose = None;
         self.map = self
             .params
             .agent_map
             .then(|| AgentMap::new(training_map_params()));
-        self.map_frame(first);
+        self.map_frame(first, None);
     }
 
-    /// Puts `obs` (after the last action) on the map, as the controller
-    /// does: a forward that did not move marks the way ahead blocked.
-    fn map_frame(&mut self, obs: &Observation) {
+    /// After `action` of this episode: it is recorded and `obs` put on the
+    /// map (where the task keeps one).
+    fn map_step(&mut self, action: Action, obs: &Observation) {
+        if self.map.is_some() {
+            self.actions.push(action as u8);
+            self.map_frame(obs, Some(action));
+        }
+    }
+
+    /// Puts `obs` (after `action`, none at an episode's start) on the map,
+    /// as the controller does: a forward that did not move marks the way
+    /// ahead blocked.
+    fn map_frame(&mut self, obs: &Observation, action: Option<Action>) {
         let (Some(map), Some(spec)) = (&mut self.map, &self.config.sensors.depth) else {
             return;
         };
         let pose = MapPose::from_obs(obs);
-        if let Some(prev) = agents::mapping::blocked_forward(self.last, pose) {
+        let last = self.mapped_pose.zip(action);
+        if let Some(prev) = agents::mapping::blocked_forward(last, pose) {
             map.mark_blocked(prev);
         }
         map.update(obs, spec, spec.camera.position[1], pose);
@@ -439,14 +446,12 @@ impl TaskEnv {
     /// next episode's first when it ended).
     pub fn step(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
         let before = self.env.distance;
-        let pose_before = self.mapped_pose;
         self.env.step(action);
         self.prev_action = 1 + action as i64;
         let mut obs = self.env.observe();
-        if let Some(pose) = pose_before {
-            self.last = Some((pose, action));
-            self.actions.push(action as u8);
-            self.map_frame(&obs);
+        // An ended episode's last frame is never read: the next starts a map.
+        if !self.env.done {
+            self.map_step(action, &obs);
         }
         let mut reward = -self.params.slack;
         match self.skill {
@@ -677,7 +682,6 @@ impl TaskEnv {
             run_steps: 0,
             map: None,
             mapped_pose: None,
-            last: None,
             actions: Vec::new(),
         };
         if let Some(fresh) = replay {
@@ -696,12 +700,9 @@ impl TaskEnv {
             let action = *ACTIONS
                 .get(a as usize)
                 .ok_or_else(|| format!("checkpoint holds action {a}, not one of 0–3"))?;
-            let before = self.mapped_pose;
             fresh.step(action);
-            self.last = before.map(|p| (p, action));
-            self.actions.push(a);
             let obs = fresh.observe();
-            self.map_frame(&obs);
+            self.map_step(action, &obs);
         }
         // Within float noise: a hand-made state's yaw may be written out
         // (−π/2) rather than read back from its start rotation.
