@@ -1,11 +1,13 @@
 #!/bin/sh
-# Reproduces the shipped cpu-small skills (models/cpu-small/*) byte for byte:
-# the 6 training buildings (virtual seeds 2000-2005, 40 episodes each, split
-# train: disjoint from Table 1's held-out buildings 1-5 and from the
-# statistic's 1000-1059), then each skill with `hlpo train` (2 DD-PPO
+# Reproduces the shipped skills (models/cpu-small/*, models/cpu-small-map/*)
+# byte for byte: the 6 training buildings (virtual seeds 2000-2005, 40
+# episodes each, split train) for the cpu-small skills and 30 more
+# (2020-2049) for the map-reading PointNav, all disjoint from Table 1's
+# held-out buildings 1-5, the validation buildings 2012-2015 and the
+# statistic's 1000-1059; then each skill with `hlpo train` (2 DD-PPO
 # workers as 2 processes, seed 0: the bytes 2 worker threads write, in
-# about 0.7-0.8 of their time), then the run folders' config.json, model.bpk and
-# curves.png copied into OUT with their SHA256SUMS.
+# about 0.7-0.8 of their time), then the run folders' config.json,
+# model.bpk and curves.png copied into OUT with their SHA256SUMS.
 #   sh models/train.sh [WORK] [OUT]
 # WORK (default /tmp/hlpo-models) keeps the buildings and run folders; a
 # killed run resumes where its checkpoint left it. OUT defaults to this
@@ -18,24 +20,29 @@ export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$here/../target}
 (cd "$here/.." && cargo build --release -q -p hlpo --bin hlpo --example table1_data)
 bin=$CARGO_TARGET_DIR/release
 [ -f "$work/train/ds/train/train.json.gz" ] || "$bin/examples/table1_data" "$work/train" 6 40 2000 train
+[ -f "$work/train30/ds/train/train.json.gz" ] || "$bin/examples/table1_data" "$work/train30" 30 40 2020 train
+# train PRESET SKILL BUILDINGS [hlpo train options]: the run folder is
+# WORK/runs/PRESET/SKILL.
 train() {
-  skill=$1
-  shift
-  run=$work/runs/$skill
+  preset=$1 skill=$2 buildings=$3
+  shift 3
+  run=$work/runs/$preset/$skill
   resume=
   [ -f "$run/config.json" ] && resume=--resume
-  "$bin/hlpo" train "$skill" --dataset "$work/train/ds" --split train --workers 2 --worker-processes --seed 0 \
-    --out "$run" $resume "$@"
+  "$bin/hlpo" train "$skill" --preset "$preset" --dataset "$work/$buildings/ds" --split train \
+    --workers 2 --worker-processes --seed 0 --out "$run" $resume "$@"
 }
 # The recorded settings of every shipped skill (models/README.md).
-train reacher --steps 600000 --teacher-coef 1 --teacher-steps 300000
-train explore --steps 120000
-train pointnav --steps 800000 --teacher-coef 1 --teacher-steps 400000
-for skill in reacher explore pointnav; do
-  mkdir -p "$out/cpu-small/$skill"
+train cpu-small reacher train --steps 600000 --teacher-coef 1 --teacher-steps 300000
+train cpu-small explore train --steps 120000
+train cpu-small pointnav train --steps 800000 --teacher-coef 1 --teacher-steps 400000
+train cpu-small-map pointnav train30 --steps 800000 --teacher-coef 1 --teacher-steps 400000
+for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav; do
+  mkdir -p "$out/$run"
   for f in config.json model.bpk curves.png; do
-    cp "$work/runs/$skill/$f" "$out/cpu-small/$skill/$f"
+    cp "$work/runs/$run/$f" "$out/$run/$f"
   done
 done
-(cd "$out" && sha256sum cpu-small/*/config.json cpu-small/*/model.bpk cpu-small/*/curves.png > SHA256SUMS)
+(cd "$out" && sha256sum cpu-small/*/config.json cpu-small/*/model.bpk cpu-small/*/curves.png \
+  cpu-small-map/*/config.json cpu-small-map/*/model.bpk cpu-small-map/*/curves.png > SHA256SUMS)
 echo "shipped skills written to $out (SHA256SUMS)"

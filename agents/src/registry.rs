@@ -31,12 +31,11 @@ fn hlpo_trained(
     episode: &str,
     ctx: &AgentContext,
 ) -> Box<dyn Agent> {
-    let needed = policies_needed(name);
-    let policies = ctx
-        .policies
+    // Keyed by the skill the controller calls (`pointnav-map` plays
+    // `pointnav`).
+    let policies = policies_needed(name)
         .iter()
-        .filter(|(k, _)| needed.contains(&k.as_str()))
-        .map(|(k, p)| (k.clone(), p.clone()))
+        .filter_map(|k| Some((policy_skill(k).to_string(), ctx.policies.get(*k)?.clone())))
         .collect();
     let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
     // Only its own skills trained: HLPO(Map)'s PointNav stays on the map
@@ -81,6 +80,12 @@ pub const REGISTRY: &[AgentEntry] = &[
         about: "HLPO with the trained skills",
         policies: &["pointnav", "explore", "reacher"],
         build: |seed, episode, ctx| hlpo_trained("hlpo", Variant::Plan, seed, episode, ctx),
+    },
+    AgentEntry {
+        name: "hlpo-mapcrop",
+        about: "HLPO with the trained skills, its PointNav reading depth and a crop of its own map (a named variant, not the paper's inputs)",
+        policies: &["pointnav-map", "explore", "reacher"],
+        build: |seed, episode, ctx| hlpo_trained("hlpo-mapcrop", Variant::Plan, seed, episode, ctx),
     },
     AgentEntry {
         name: "hlpo-map-rl",
@@ -139,6 +144,72 @@ pub fn help() -> String {
 /// The trained policies (`--policy SKILL=RUN`) an agent needs.
 pub fn policies_needed(name: &str) -> &'static [&'static str] {
     entry(name).map_or(&[], |e| e.policies)
+}
+
+/// The skill a policy key plays: `pointnav-map` (a PointNav that reads a
+/// crop of its own map) is a `pointnav`; the other keys are skill names.
+pub fn policy_skill(key: &str) -> &str {
+    key.strip_suffix("-map").unwrap_or(key)
+}
+
+/// Whether a policy key names a map-reading run (`cpu-small-map`).
+pub fn policy_reads_map(key: &str) -> bool {
+    key.ends_with("-map")
+}
+
+/// One trained skill a models folder may ship: policy key, preset, skill
+/// (its run folder is `PRESET/SKILL/`).
+pub struct ShippedRun {
+    pub key: &'static str,
+    pub preset: &'static str,
+    pub skill: &'static str,
+}
+
+impl ShippedRun {
+    /// The run folder inside the models folder.
+    pub fn dir(&self) -> String {
+        format!("{}/{}", self.preset, self.skill)
+    }
+}
+
+/// Where each policy key's shipped run lives (`models/README.md`).
+pub const SHIPPED: &[ShippedRun] = &[
+    ShippedRun {
+        key: "pointnav",
+        preset: "cpu-small",
+        skill: "pointnav",
+    },
+    ShippedRun {
+        key: "explore",
+        preset: "cpu-small",
+        skill: "explore",
+    },
+    ShippedRun {
+        key: "reacher",
+        preset: "cpu-small",
+        skill: "reacher",
+    },
+    ShippedRun {
+        key: "pointnav-map",
+        preset: "cpu-small-map",
+        skill: "pointnav",
+    },
+];
+
+/// The entries of `SHIPPED` whose `config.json` and `model.bpk` the
+/// models folder's `SHA256SUMS` lists (digests are checked at load); empty
+/// when the folder has no manifest, an error naming a broken one.
+pub fn shipped_runs(models: &std::path::Path) -> Result<Vec<&'static ShippedRun>, String> {
+    let mut out = Vec::new();
+    for r in SHIPPED {
+        if scene::checksums::listed_runs(models, r.preset)?
+            .iter()
+            .any(|s| s == r.skill)
+        {
+            out.push(r);
+        }
+    }
+    Ok(out)
 }
 
 /// A fresh agent for one episode; `None` for an unknown agent or one whose

@@ -5,8 +5,10 @@
 //!
 //! The crop is centred on the agent, facing up (row 0 is farthest ahead),
 //! `CROP_PIXEL` m per pixel. Three planes: obstacle (some map cell under
-//! the pixel is an obstacle), free (some is free), goal (1 at the point
-//! goal's pixel, or where the line to it leaves the crop). Training reads
+//! the pixel is an obstacle), free (some is free), goal (PointNav: 1 at the
+//! point goal's pixel, or where the line to it leaves the crop;
+//! GoalReacher: 1 at each pixel holding the centre of a goal cell of the
+//! map, the detections the controller confirmed). Training reads
 //! the map its environment keeps from the training camera
 //! (`tasks::TaskEnv`), evaluation the controller's map; the same function
 //! makes both.
@@ -20,13 +22,22 @@ pub const MAP_CHANNELS: usize = 3;
 /// Map samples per pixel side (5 × 5 samples of a 0.05 m map's cells).
 const SUBSAMPLES: usize = 5;
 
-/// The crop of `map` around `pose` (start frame) with the point goal
-/// `goal` (PointNav's vector input: ρ, cos φ, sin φ, φ positive left),
-/// appended to `out` as `MAP_CHANNELS` planes of `width × height`.
+/// What the crop's goal plane shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CropGoal {
+    /// PointNav's point goal (its vector input: ρ, cos φ, sin φ, φ
+    /// positive left).
+    Point([f32; 3]),
+    /// The map's goal cells (`AgentMap::goal`): GoalReacher's.
+    MappedCells,
+}
+
+/// The crop of `map` around `pose` (start frame) with `goal` on its goal
+/// plane, appended to `out` as `MAP_CHANNELS` planes of `width × height`.
 pub fn map_crop(
     map: &AgentMap,
     pose: MapPose,
-    goal: [f32; 3],
+    goal: CropGoal,
     width: usize,
     height: usize,
     out: &mut Vec<f32>,
@@ -62,8 +73,28 @@ pub fn map_crop(
             out[base + n + k] = free as u8 as f32;
         }
     }
-    if let Some(k) = goal_pixel(goal, width, height) {
-        out[base + 2 * n + k] = 1.0;
+    match goal {
+        CropGoal::Point(goal) => {
+            if let Some(k) = goal_pixel(goal, width, height) {
+                out[base + 2 * n + k] = 1.0;
+            }
+        }
+        CropGoal::MappedCells => {
+            for &c in &map.goal {
+                let q = map.centre(c);
+                let d = [q[0] - at[0], q[1] - at[1]];
+                let ahead = d[0] * fwd[0] + d[1] * fwd[1];
+                let side = d[0] * right[0] + d[1] * right[1];
+                // The inverse of the sampling above: pixel (i, j) covers
+                // side ∈ [i − w/2, i + 1 − w/2) and ahead ∈ (h/2 − j − 1,
+                // h/2 − j], in pixels.
+                let x = (side / CROP_PIXEL + half_w).floor();
+                let y = (half_h - ahead / CROP_PIXEL).floor();
+                if x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64 {
+                    out[base + 2 * n + y as usize * width + x as usize] = 1.0;
+                }
+            }
+        }
     }
 }
 
@@ -140,7 +171,14 @@ mod tests {
         map.state[fr] = FREE;
         let pixels = |pose: MapPose, ch: usize| -> Vec<(usize, usize)> {
             let mut out = Vec::new();
-            map_crop(&map, pose, [0.0, 1.0, 0.0], 40, 30, &mut out);
+            map_crop(
+                &map,
+                pose,
+                CropGoal::Point([0.0, 1.0, 0.0]),
+                40,
+                30,
+                &mut out,
+            );
             assert_eq!(out.len(), MAP_CHANNELS * 1200);
             (0..1200)
                 .filter(|&k| out[ch * 1200 + k] > 0.0)
@@ -158,5 +196,41 @@ mod tests {
         };
         assert_eq!(pixels(left, 0), [(28, 15)]);
         assert_eq!(pixels(left, 1), [(19, 19)]);
+    }
+
+    #[test]
+    fn mapped_goal_cells_land_on_the_pixels_that_sample_them() {
+        // The cells of the test above as goal cells, plus one 9 m ahead
+        // (beyond the crop's 3.75 m): GoalReacher's goal plane marks the
+        // pixels the obstacle and free planes sample them at, as the agent
+        // turns, and nothing for the far one.
+        let mut map = AgentMap::new(MapParams::default());
+        let cells = [[0.125, 2.125], [1.125, -0.125], [0.0, 9.0]];
+        map.goal = cells.iter().map(|&p| map.cell_of(p).unwrap()).collect();
+        let goal_pixels = |pose: MapPose| -> Vec<(usize, usize)> {
+            let mut out = Vec::new();
+            map_crop(&map, pose, CropGoal::MappedCells, 40, 30, &mut out);
+            (0..1200)
+                .filter(|&k| out[2 * 1200 + k] > 0.0)
+                .map(|k| (k % 40, k / 40))
+                .collect()
+        };
+        assert_eq!(goal_pixels(FACING_B), [(20, 6), (24, 15)]);
+        let left = MapPose {
+            theta: std::f64::consts::FRAC_PI_2,
+            ..FACING_B
+        };
+        let mut turned = goal_pixels(left);
+        turned.sort_by_key(|&(x, y)| (y, x));
+        assert_eq!(turned, [(28, 15), (19, 19)]);
+        // A 32 × 24 crop (GoalReacher's image) is centred on its own middle:
+        // the same cells 4 columns and 3 rows nearer its corner.
+        let mut out = Vec::new();
+        map_crop(&map, FACING_B, CropGoal::MappedCells, 32, 24, &mut out);
+        let marked: Vec<(usize, usize)> = (0..768)
+            .filter(|&k| out[2 * 768 + k] > 0.0)
+            .map(|k| (k % 32, k / 32))
+            .collect();
+        assert_eq!(marked, [(16, 3), (20, 12)]);
     }
 }

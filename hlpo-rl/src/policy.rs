@@ -96,9 +96,6 @@ pub fn default_models_dir() -> std::path::PathBuf {
     }
 }
 
-/// The preset the shipped skills are trained with (CPU-sized).
-pub const SHIPPED_PRESET: &str = "cpu-small";
-
 impl TrainedPolicy for LoadedPolicy {
     fn into_skill(
         self: Arc<Self>,
@@ -333,8 +330,8 @@ impl RlSkill {
     }
 
     /// The crop of the controller's map a `cpu-small-map` network reads
-    /// (empty for the others), with the point goal `goal`.
-    fn map_crop(&self, s: &Shared, pose: MapPose, goal: [f32; 3]) -> Vec<f32> {
+    /// (empty for the others), with `goal` on its goal plane.
+    fn map_crop(&self, s: &Shared, pose: MapPose, goal: crate::mapcrop::CropGoal) -> Vec<f32> {
         let p = &self.runner.policy.preset;
         let mut crop = Vec::new();
         if p.image.map {
@@ -436,7 +433,7 @@ impl agents::skills::Skill for RlSkill {
                 };
                 self.steps += 1;
                 let v = point_goal(pose, room.center);
-                let crop = self.map_crop(s, pose, v);
+                let crop = self.map_crop(s, pose, crate::mapcrop::CropGoal::Point(v));
                 match self
                     .runner
                     .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &crop, &category)
@@ -488,9 +485,10 @@ impl agents::skills::Skill for RlSkill {
                 }
                 self.steps += 1;
                 let v = gps_compass_from(pose, origin);
+                let crop = self.map_crop(s, pose, crate::mapcrop::CropGoal::MappedCells);
                 let a = self
                     .runner
-                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &[], &category);
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &crop, &category);
                 if a != Action::Stop {
                     return SkillStep::Act(a);
                 }

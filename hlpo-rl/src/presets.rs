@@ -82,6 +82,36 @@ pub struct Preset {
 
 pub const PRESETS: &[&str] = &["cpu-small", "cpu-small-depth", "cpu-small-map", "paper"];
 
+impl Preset {
+    /// What the network reads, in words (the results table's "inputs").
+    pub fn inputs(&self) -> String {
+        let mut planes = Vec::new();
+        match (self.image.rgb, self.image.depth) {
+            (true, true) => planes.push("RGBD"),
+            (true, false) => planes.push("RGB"),
+            (false, true) => planes.push("depth"),
+            (false, false) => {}
+        }
+        if self.image.goal_mask {
+            planes.push("goal mask");
+        }
+        if self.image.map {
+            planes.push("own-map crop");
+        }
+        let vector = match self.skill {
+            Skill::PointNav => "point goal",
+            Skill::E2e => "GPS + compass, goal category",
+            _ => "GPS + compass",
+        };
+        format!(
+            "{} {} × {}; {vector}",
+            planes.join(" + "),
+            self.net.width,
+            self.net.height
+        )
+    }
+}
+
 /// Vector inputs: PointNav the point goal (ρ, cos φ, sin φ); the others
 /// GPS (2) and compass (cos, sin).
 fn vector_inputs(skill: Skill) -> usize {
@@ -92,11 +122,12 @@ fn vector_inputs(skill: Skill) -> usize {
 }
 
 /// Preset `name` for `skill`, or why there is none: `cpu-small-map` is
-/// PointNav's only (its crop draws the point goal).
+/// PointNav's and GoalReacher's only (its crop's goal plane draws the point
+/// goal or the mapped goal cells; Explore and E2E have no goal to draw).
 pub fn preset_for(name: &str, skill: Skill) -> Result<Preset, String> {
-    if name == "cpu-small-map" && skill != Skill::PointNav {
+    if name == "cpu-small-map" && !matches!(skill, Skill::PointNav | Skill::Reacher) {
         return Err(format!(
-            "preset cpu-small-map is for pointnav (its map crop draws the point goal), not {}",
+            "preset cpu-small-map is for pointnav and reacher (its map crop draws the point goal or the mapped goal), not {}",
             skill.name()
         ));
     }

@@ -975,7 +975,12 @@ impl TaskEnv {
                 .as_ref()
                 .expect("a preset with a map input trains on a task that keeps one");
             let pose = self.mapped_pose.expect("the map has this frame on it");
-            let goal = [vector[v0], vector[v0 + 1], vector[v0 + 2]];
+            let goal = match preset.skill {
+                Skill::PointNav => {
+                    crate::mapcrop::CropGoal::Point([vector[v0], vector[v0 + 1], vector[v0 + 2]])
+                }
+                _ => crate::mapcrop::CropGoal::MappedCells,
+            };
             crate::mapcrop::map_crop(map, pose, goal, preset.net.width, preset.net.height, frame);
         }
     }

@@ -349,7 +349,6 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
         policies,
         shipped: (!a.no_shipped).then(|| pipeline::Shipped {
             dir: a.models.unwrap_or_else(hlpo_rl::policy::default_models_dir),
-            preset: hlpo_rl::policy::SHIPPED_PRESET.to_string(),
         }),
         seed: a.seed,
         force: a.force,
@@ -512,7 +511,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     let agent_model = a.body.given()?.unwrap_or_default();
     let names: Vec<String> = a.agent.split(',').map(|s| s.trim().to_string()).collect();
     // Which weights each trained skill came from, for results.md.
-    let mut weights: std::collections::BTreeMap<String, (String, String, String)> =
+    let mut weights: std::collections::BTreeMap<String, (String, String, String, String)> =
         Default::default();
     let mut ctx = agents::agent::AgentContext {
         room_stats: match &a.room_stats {
@@ -531,10 +530,17 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 let (skill, run) = parse_policy(spec)?;
                 let loaded = hlpo_rl::policy::LoadedPolicy::load(std::path::Path::new(run))
                     .map_err(|e| anyhow::anyhow!("--policy {spec}: {e}"))?;
-                if loaded.skill().name() != skill {
+                let plays = registry::policy_skill(skill);
+                if loaded.skill().name() != plays {
                     bail!(
-                        "--policy {spec}: that run trained {}, not {skill}",
+                        "--policy {spec}: that run trained {}, not {plays}",
                         loaded.skill().name()
+                    );
+                }
+                if registry::policy_reads_map(skill) && !loaded.preset.image.map {
+                    bail!(
+                        "--policy {spec}: `{skill}` is a PointNav that reads its own map, but that run's preset {} has no map input",
+                        loaded.preset.name
                     );
                 }
                 let model = std::path::Path::new(run).join("model.bpk");
@@ -544,6 +550,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                     skill.to_string(),
                     (
                         loaded.preset.name.clone(),
+                        loaded.preset.inputs(),
                         "--policy".to_string(),
                         scene::checksums::sha256_hex(&bytes),
                     ),
@@ -566,8 +573,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         .models
         .clone()
         .unwrap_or_else(hlpo_rl::policy::default_models_dir);
-    let preset = hlpo_rl::policy::SHIPPED_PRESET;
-    let shipped = scene::checksums::listed_runs(&models, preset).map_err(|e| anyhow::anyhow!(e))?;
+    let shipped = registry::shipped_runs(&models).map_err(|e| anyhow::anyhow!(e))?;
     for n in &names {
         let missing: Vec<&str> = registry::policies_needed(n)
             .iter()
@@ -575,20 +581,21 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             .filter(|k| !ctx.policies.contains_key(*k))
             .collect();
         for k in &missing {
-            if !shipped.iter().any(|s| s == k) {
+            let Some(run) = shipped.iter().find(|r| r.key == *k) else {
                 continue;
-            }
+            };
             let skill: hlpo_rl::presets::Skill =
-                k.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+                run.skill.parse().map_err(|e: String| anyhow::anyhow!(e))?;
             // The digest `load_shipped` checked is the weights table's.
             let (loaded, model_sha256) =
-                hlpo_rl::policy::LoadedPolicy::load_shipped(&models, preset, skill)
+                hlpo_rl::policy::LoadedPolicy::load_shipped(&models, run.preset, skill)
                     .map_err(|e| anyhow::anyhow!("the shipped {k} skill: {e}"))?;
             weights.insert(
                 k.to_string(),
                 (
-                    preset.to_string(),
-                    format!("shipped models/{preset}/{k}"),
+                    run.preset.to_string(),
+                    loaded.preset.inputs(),
+                    format!("shipped models/{}", run.dir()),
                     model_sha256,
                 ),
             );
@@ -613,7 +620,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 if shipped.is_empty() {
                     "none".to_string()
                 } else {
-                    shipped.join(", ")
+                    shipped.iter().map(|r| r.key).collect::<Vec<_>>().join(", ")
                 }
             );
         }
@@ -716,9 +723,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         scene::output::write_json(&out.join("results.json"), &rows)?;
         let mut md = eval::results_markdown(&summaries);
         if !weights.is_empty() {
-            md += "\n## Trained weights\n\n| skill | preset | from | model.bpk SHA-256 |\n|---|---|---|---|\n";
-            for (skill, (preset, from, sha)) in &weights {
-                md += &format!("| {skill} | {preset} | {from} | `{sha}` |\n");
+            md += "\n## Trained weights\n\n| policy | preset | inputs | from | model.bpk SHA-256 |\n|---|---|---|---|---|\n";
+            for (skill, (preset, inputs, from, sha)) in &weights {
+                md += &format!("| {skill} | {preset} | {inputs} | {from} | `{sha}` |\n");
             }
         }
         scene::output::write_atomic(&out.join("results.md"), md.as_bytes())?;

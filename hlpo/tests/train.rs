@@ -632,6 +632,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         ("reacher", "cpu-small"),
         ("e2e", "cpu-small"),
         ("pointnav", "cpu-small-map"),
+        ("reacher", "cpu-small-map"),
     ] {
         let run = dir.path().join(format!("run-{skill}-{preset}"));
         let out = std::process::Command::new(bin)
@@ -683,6 +684,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         }
         cmd.output().unwrap()
     };
+    let map_reacher = policies.pop().unwrap();
     let map_pointnav = policies.pop().unwrap();
     let out = eval("e2e-rl,2rl,hlpo,hlpo-map-rl", &policies);
     assert!(
@@ -699,9 +701,52 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         let steps = r["steps"].as_f64().unwrap();
         assert!((1.0..=500.0).contains(&steps), "{name}: {steps}");
     }
-    // PointNav reading a crop of the controller's map.
-    let with_map = [map_pointnav, policies[1].clone(), policies[2].clone()];
-    let out = eval("hlpo", &with_map);
+    // PointNav reading a crop of the controller's map: `hlpo-mapcrop`
+    // needs the run given as `pointnav-map` and no plain PointNav (it plays
+    // that run as its PointNav), beside `hlpo` with the plain one.
+    let with_map = [
+        map_pointnav.replacen("pointnav=", "pointnav-map=", 1),
+        policies[1].clone(),
+        policies[2].clone(),
+    ];
+    let out = eval("hlpo-mapcrop", &with_map);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rows["agent"], "hlpo-mapcrop", "{rows}");
+    assert_eq!(rows["episodes"], 3, "{rows}");
+    let both = [with_map.to_vec(), vec![policies[0].clone()]].concat();
+    let out = eval("hlpo,hlpo-mapcrop", &both);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A map-reading run as the plain PointNav is the user's choice (the
+    // weights table names its preset); a plain run as `pointnav-map` is
+    // refused: that key promises the map input.
+    let out = eval(
+        "hlpo",
+        &[
+            map_pointnav.clone(),
+            policies[1].clone(),
+            policies[2].clone(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A GoalReacher reading the crop (its goal plane the mapped goal
+    // cells) with the map-reading PointNav.
+    let out = eval(
+        "hlpo-mapcrop",
+        &[with_map[0].clone(), policies[1].clone(), map_reacher],
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -709,6 +754,13 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     );
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(rows["episodes"], 3, "{rows}");
+    let plain_as_map = vec![policies[0].replacen("pointnav=", "pointnav-map=", 1)];
+    let out = eval("hlpo-mapcrop", &plain_as_map);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("preset cpu-small has no map input"),
+        "{err}"
+    );
     // The hlpo agent without its PointNav policy, and a run given as the
     // wrong skill.
     let out = eval("hlpo", &policies[1..]);
@@ -774,6 +826,10 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
         scene::checksums::listed_runs(&shipped, "cpu-small").unwrap(),
         ["explore", "pointnav", "reacher"]
     );
+    assert_eq!(
+        scene::checksums::listed_runs(&shipped, "cpu-small-map").unwrap(),
+        ["pointnav"]
+    );
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
     let eval = |models: &Path, agents: &str, out: &Path| {
         std::process::Command::new(bin)
@@ -796,18 +852,41 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
             .unwrap()
     };
     // No --policy: the shipped skills, named with their digests in results.md.
-    let out = eval(&shipped, "hlpo,2rl,hlpo-map-rl", &dir.path().join("eval"));
+    let out = eval(
+        &shipped,
+        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop",
+        &dir.path().join("eval"),
+    );
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let md = std::fs::read_to_string(dir.path().join("eval/results.md")).unwrap();
-    for skill in ["pointnav", "explore", "reacher"] {
-        let sha = &sums[&format!("cpu-small/{skill}/model.bpk")];
+    // Each policy with its preset and inputs as models/README.md lists them.
+    for (key, dir, inputs) in [
+        ("pointnav", "cpu-small/pointnav", "RGBD 40 × 30; point goal"),
+        (
+            "explore",
+            "cpu-small/explore",
+            "RGBD 40 × 30; GPS + compass",
+        ),
+        (
+            "reacher",
+            "cpu-small/reacher",
+            "depth + goal mask 32 × 24; GPS + compass",
+        ),
+        (
+            "pointnav-map",
+            "cpu-small-map/pointnav",
+            "depth + own-map crop 40 × 30; point goal",
+        ),
+    ] {
+        let sha = &sums[&format!("{dir}/model.bpk")];
+        let preset = dir.split('/').next().unwrap();
         assert!(
             md.contains(&format!(
-                "| {skill} | cpu-small | shipped models/cpu-small/{skill} | `{sha}` |"
+                "| {key} | {preset} | {inputs} | shipped models/{dir} | `{sha}` |"
             )),
             "{md}"
         );
@@ -824,7 +903,12 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     let broken = |name: &str, edit: &dyn Fn(&Path), want: &[&str]| {
         let models = copy_models(&dir.path().join(name));
         edit(&models);
-        let out = eval(&models, "hlpo", &dir.path().join(format!("out-{name}")));
+        let agent = if name.ends_with("-map") {
+            "hlpo-mapcrop"
+        } else {
+            "hlpo"
+        };
+        let out = eval(&models, agent, &dir.path().join(format!("out-{name}")));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{name}: accepted");
         for w in want {
@@ -864,6 +948,23 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
         &[
             "cpu-small/pointnav/config.json",
             "a reacher run of preset cpu-small, shipped as cpu-small/pointnav",
+        ],
+    );
+    broken(
+        "other-preset-map",
+        &|m| {
+            for f in ["config.json", "model.bpk"] {
+                std::fs::copy(
+                    m.join("cpu-small/pointnav").join(f),
+                    m.join("cpu-small-map/pointnav").join(f),
+                )
+                .unwrap();
+            }
+            reseal(m);
+        },
+        &[
+            "cpu-small-map/pointnav/config.json",
+            "a pointnav run of preset cpu-small, shipped as cpu-small-map/pointnav",
         ],
     );
     broken(

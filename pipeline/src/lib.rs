@@ -69,11 +69,11 @@ pub struct Options {
     pub tools: PathBuf,
 }
 
-/// A models folder: `PRESET/SKILL/` run folders listed in its `SHA256SUMS`.
+/// A models folder: `PRESET/SKILL/` run folders listed in its `SHA256SUMS`
+/// (`agents::registry::SHIPPED` says which policy each one is).
 #[derive(Clone, Debug)]
 pub struct Shipped {
     pub dir: PathBuf,
-    pub preset: String,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -354,7 +354,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     let found;
     let opts = if opts.policies.is_empty() {
         found = Options {
-            policies: ["pointnav", "explore", "reacher", "e2e"]
+            policies: ["pointnav", "pointnav-map", "explore", "reacher", "e2e"]
                 .iter()
                 .map(|s| (s.to_string(), opts.out.join("runs").join(s)))
                 .filter(|(_, run)| run.join("model.bpk").is_file())
@@ -378,20 +378,19 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     let mut shipped_files = Vec::new();
     let mut shipped_skills = Vec::new();
     if let Some(m) = &opts.shipped {
-        let listed =
-            scene::checksums::listed_runs(&m.dir, &m.preset).map_err(PipelineError::Setup)?;
-        for skill in listed {
-            if opts.policies.iter().any(|(s, _)| *s == skill) {
+        let listed = agents::registry::shipped_runs(&m.dir).map_err(PipelineError::Setup)?;
+        for run in listed {
+            if opts.policies.iter().any(|(s, _)| s == run.key) {
                 continue;
             }
             let files = [
-                format!("{}/{skill}/config.json", m.preset),
-                format!("{}/{skill}/model.bpk", m.preset),
+                format!("{}/config.json", run.dir()),
+                format!("{}/model.bpk", run.dir()),
             ];
             let names: Vec<&str> = files.iter().map(String::as_str).collect();
             let checked = scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?;
             shipped_files.extend(checked.into_iter().map(|(path, _)| path));
-            shipped_skills.push(skill);
+            shipped_skills.push(run);
         }
         if !shipped_skills.is_empty() {
             shipped_files.push(m.dir.join(scene::checksums::MANIFEST));
@@ -644,7 +643,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             .policies
             .iter()
             .map(|(s, _)| s.as_str())
-            .chain(shipped_skills.iter().map(String::as_str))
+            .chain(shipped_skills.iter().map(|r| r.key))
             .collect();
         let agents = agents::registry::REGISTRY
             .iter()
@@ -708,9 +707,9 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         .policies
         .iter()
         .cloned()
-        .chain(shipped_skills.iter().filter_map(|skill| {
+        .chain(shipped_skills.iter().filter_map(|run| {
             let m = opts.shipped.as_ref()?;
-            Some((skill.clone(), m.dir.join(&m.preset).join(skill)))
+            Some((run.key.to_string(), m.dir.join(run.dir())))
         }))
         .collect();
     let results = write_report(
