@@ -2,9 +2,9 @@
 # Reproduces the shipped skills (models/cpu-small/*, models/cpu-small-map/*)
 # byte for byte: the 6 training buildings (virtual seeds 2000-2005, 40
 # episodes each, split train) for the cpu-small skills and 30 more
-# (2020-2049) for the map-reading PointNav, all disjoint from Table 1's
-# held-out buildings 1-5, the validation buildings 2012-2015 and the
-# statistic's 1000-1059; then each skill with `hlpo train` (2 DD-PPO
+# (2020-2049) for the map-reading PointNav and GoalReacher, all disjoint
+# from Table 1's held-out buildings 1-5, the validation buildings
+# 2012-2015 and the statistic's 1000-1059; then each skill with `hlpo train` (2 DD-PPO
 # workers as 2 processes, seed 0: the bytes 2 worker threads write, in
 # about 0.7-0.8 of their time), then the run folders' config.json,
 # model.bpk and curves.png copied into OUT with their SHA256SUMS.
@@ -37,7 +37,8 @@ train cpu-small reacher train --steps 600000 --teacher-coef 1 --teacher-steps 30
 train cpu-small explore train --steps 120000
 train cpu-small pointnav train --steps 800000 --teacher-coef 1 --teacher-steps 400000
 train cpu-small-map pointnav train30 --steps 800000 --teacher-coef 1 --teacher-steps 400000
-for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav; do
+train cpu-small-map reacher train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
+for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav cpu-small-map/reacher; do
   mkdir -p "$out/$run"
   for f in config.json model.bpk curves.png; do
     cp "$work/runs/$run/$f" "$out/$run/$f"

@@ -83,8 +83,8 @@ pub const REGISTRY: &[AgentEntry] = &[
     },
     AgentEntry {
         name: "hlpo-mapcrop",
-        about: "HLPO with the trained skills, its PointNav reading depth and a crop of its own map (a named variant, not the paper's inputs)",
-        policies: &["pointnav-map", "explore", "reacher"],
+        about: "HLPO with the trained skills, its PointNav and GoalReacher also reading a crop of its own map (a named variant, not the paper's inputs)",
+        policies: &["pointnav-map", "explore", "reacher-map"],
         build: |seed, episode, ctx| hlpo_trained("hlpo-mapcrop", Variant::Plan, seed, episode, ctx),
     },
     AgentEntry {
@@ -92,6 +92,14 @@ pub const REGISTRY: &[AgentEntry] = &[
         about: "HLPO(Map) with trained Explore and GoalReacher",
         policies: &["explore", "reacher"],
         build: |seed, episode, ctx| hlpo_trained("hlpo-map-rl", Variant::Map, seed, episode, ctx),
+    },
+    AgentEntry {
+        name: "hlpo-map-rl-mapcrop",
+        about: "HLPO(Map) with trained Explore and the GoalReacher that also reads a crop of its own map (a named variant)",
+        policies: &["explore", "reacher-map"],
+        build: |seed, episode, ctx| {
+            hlpo_trained("hlpo-map-rl-mapcrop", Variant::Map, seed, episode, ctx)
+        },
     },
     AgentEntry {
         name: "2rl",
@@ -146,8 +154,9 @@ pub fn policies_needed(name: &str) -> &'static [&'static str] {
     entry(name).map_or(&[], |e| e.policies)
 }
 
-/// The skill a policy key plays: `pointnav-map` (a PointNav that reads a
-/// crop of its own map) is a `pointnav`; the other keys are skill names.
+/// The skill a policy key plays: `pointnav-map` and `reacher-map` (skills
+/// that also read a crop of their own map) are a `pointnav` and a
+/// `reacher`; the other keys are skill names.
 pub fn policy_skill(key: &str) -> &str {
     key.strip_suffix("-map").unwrap_or(key)
 }
@@ -193,6 +202,11 @@ pub const SHIPPED: &[ShippedRun] = &[
         key: "pointnav-map",
         preset: "cpu-small-map",
         skill: "pointnav",
+    },
+    ShippedRun {
+        key: "reacher-map",
+        preset: "cpu-small-map",
+        skill: "reacher",
     },
 ];
 

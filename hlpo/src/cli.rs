@@ -539,7 +539,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 }
                 if registry::policy_reads_map(skill) && !loaded.preset.image.map {
                     bail!(
-                        "--policy {spec}: `{skill}` is a PointNav that reads its own map, but that run's preset {} has no map input",
+                        "--policy {spec}: `{skill}` is a {plays} that reads its own map, but that run's preset {} has no map input",
                         loaded.preset.name
                     );
                 }

@@ -701,13 +701,14 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         let steps = r["steps"].as_f64().unwrap();
         assert!((1.0..=500.0).contains(&steps), "{name}: {steps}");
     }
-    // PointNav reading a crop of the controller's map: `hlpo-mapcrop`
-    // needs the run given as `pointnav-map` and no plain PointNav (it plays
-    // that run as its PointNav), beside `hlpo` with the plain one.
+    // PointNav and GoalReacher reading a crop of the controller's map:
+    // `hlpo-mapcrop` needs the runs given as `pointnav-map` and
+    // `reacher-map` and no plain ones (it plays those runs as its PointNav
+    // and GoalReacher), beside `hlpo` with the plain ones.
     let with_map = [
         map_pointnav.replacen("pointnav=", "pointnav-map=", 1),
         policies[1].clone(),
-        policies[2].clone(),
+        map_reacher.replacen("reacher=", "reacher-map=", 1),
     ];
     let out = eval("hlpo-mapcrop", &with_map);
     assert!(
@@ -718,22 +719,26 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(rows["agent"], "hlpo-mapcrop", "{rows}");
     assert_eq!(rows["episodes"], 3, "{rows}");
-    let both = [with_map.to_vec(), vec![policies[0].clone()]].concat();
-    let out = eval("hlpo,hlpo-mapcrop", &both);
+    let all = [
+        with_map.to_vec(),
+        vec![policies[0].clone(), policies[2].clone()],
+    ]
+    .concat();
+    let out = eval("hlpo,hlpo-mapcrop,hlpo-map-rl-mapcrop", &all);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // A map-reading run as the plain PointNav is the user's choice (the
-    // weights table names its preset); a plain run as `pointnav-map` is
+    // A map-reading run as the plain skill is the user's choice (the
+    // weights table names its preset); a plain run under a `-map` key is
     // refused: that key promises the map input.
     let out = eval(
         "hlpo",
         &[
             map_pointnav.clone(),
             policies[1].clone(),
-            policies[2].clone(),
+            map_reacher.clone(),
         ],
     );
     assert!(
@@ -741,26 +746,20 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // A GoalReacher reading the crop (its goal plane the mapped goal
-    // cells) with the map-reading PointNav.
-    let out = eval(
-        "hlpo-mapcrop",
-        &[with_map[0].clone(), policies[1].clone(), map_reacher],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(rows["episodes"], 3, "{rows}");
-    let plain_as_map = vec![policies[0].replacen("pointnav=", "pointnav-map=", 1)];
-    let out = eval("hlpo-mapcrop", &plain_as_map);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && err.contains("preset cpu-small has no map input"),
-        "{err}"
-    );
+    for (plain, want) in [
+        (
+            policies[0].replacen("pointnav=", "pointnav-map=", 1),
+            "is a pointnav that reads its own map, but that run's preset cpu-small has no map input",
+        ),
+        (
+            policies[2].replacen("reacher=", "reacher-map=", 1),
+            "is a reacher that reads its own map, but that run's preset cpu-small has no map input",
+        ),
+    ] {
+        let out = eval("hlpo-mapcrop", &[plain]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{err}");
+    }
     // The hlpo agent without its PointNav policy, and a run given as the
     // wrong skill.
     let out = eval("hlpo", &policies[1..]);
@@ -828,7 +827,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     );
     assert_eq!(
         scene::checksums::listed_runs(&shipped, "cpu-small-map").unwrap(),
-        ["pointnav"]
+        ["pointnav", "reacher"]
     );
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
     let eval = |models: &Path, agents: &str, out: &Path| {
@@ -854,7 +853,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     // No --policy: the shipped skills, named with their digests in results.md.
     let out = eval(
         &shipped,
-        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop",
+        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop,hlpo-map-rl-mapcrop",
         &dir.path().join("eval"),
     );
     assert!(
@@ -880,6 +879,11 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
             "pointnav-map",
             "cpu-small-map/pointnav",
             "depth + own-map crop 40 × 30; point goal",
+        ),
+        (
+            "reacher-map",
+            "cpu-small-map/reacher",
+            "depth + goal mask + own-map crop 32 × 24; GPS + compass",
         ),
     ] {
         let sha = &sums[&format!("{dir}/model.bpk")];
