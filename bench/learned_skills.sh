@@ -2,7 +2,7 @@
 # HLPO with learned skills against the classical rows (issue 22), on
 # Table 1's protocol: the skills of a models folder (default: the shipped
 # ones, models/, trained by models/train.sh on training buildings, seeds
-# 2000-2005 and for the map-reading PointNav of `hlpo-mapcrop` 2020-2049,
+# 2000-2005 and for the map-reading skills (`-map` keys) 2020-2049,
 # disjoint from every evaluation building and from the statistic's
 # 1000-1059), evaluated on bench/table1.sh's 5 held-out
 # buildings (seeds 1-5, 120 episodes, geodesic >= 5 m, habitat's success
@@ -34,7 +34,7 @@ case $set in
     ds=$out/rec/ds tag=rec- ;;
   *) echo "SET must be truth or reconstructed, not $set" >&2; exit 2 ;;
 esac
-agents=hlpo,hlpo-mapcrop,hlpo-map-rl,2rl,hlpo-map,hlpo-plan,planning
+agents=hlpo,hlpo-mapcrop,hlpo-map-rl,hlpo-map-rl-mapcrop,2rl,hlpo-map,hlpo-plan,planning
 for seed in $seeds; do
   semantic=gt
   [ "$seed" = 0 ] && semantic=gt,noisy
@@ -42,5 +42,5 @@ for seed in $seeds; do
     --agent "$agents" --semantic "$semantic" \
     --room-stats "$out/test/room_stats.json" --models "$models" --out "$out/eval-$tag$seed"
   cat "$out/eval-$tag$seed/results.md"
-  python3 "$here/skill_handover.py" "$out/eval-$tag$seed" hlpo hlpo-mapcrop hlpo-map-rl 2rl hlpo-map hlpo-plan planning
+  python3 "$here/skill_handover.py" "$out/eval-$tag$seed" hlpo hlpo-mapcrop hlpo-map-rl hlpo-map-rl-mapcrop 2rl hlpo-map hlpo-plan planning
 done
