@@ -793,6 +793,14 @@ fn copy_models(to: &Path) -> std::path::PathBuf {
     to.to_owned()
 }
 
+/// Puts the run `from` of a models folder in `to`'s place, resealed.
+fn replace_run(models: &Path, from: &str, to: &str) {
+    for f in ["config.json", "model.bpk"] {
+        std::fs::copy(models.join(from).join(f), models.join(to).join(f)).unwrap();
+    }
+    reseal(models);
+}
+
 /// Rewrites `models/SHA256SUMS` for the files as they are now.
 fn reseal(models: &Path) {
     let sums =
@@ -939,16 +947,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     );
     broken(
         "other-skill",
-        &|m| {
-            for f in ["config.json", "model.bpk"] {
-                std::fs::copy(
-                    m.join("cpu-small/reacher").join(f),
-                    m.join("cpu-small/pointnav").join(f),
-                )
-                .unwrap();
-            }
-            reseal(m);
-        },
+        &|m| replace_run(m, "cpu-small/reacher", "cpu-small/pointnav"),
         &[
             "cpu-small/pointnav/config.json",
             "a reacher run of preset cpu-small, shipped as cpu-small/pointnav",
@@ -956,16 +955,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     );
     broken(
         "other-preset-map",
-        &|m| {
-            for f in ["config.json", "model.bpk"] {
-                std::fs::copy(
-                    m.join("cpu-small/pointnav").join(f),
-                    m.join("cpu-small-map/pointnav").join(f),
-                )
-                .unwrap();
-            }
-            reseal(m);
-        },
+        &|m| replace_run(m, "cpu-small/pointnav", "cpu-small-map/pointnav"),
         &[
             "cpu-small-map/pointnav/config.json",
             "a pointnav run of preset cpu-small, shipped as cpu-small-map/pointnav",
