@@ -214,16 +214,29 @@ pub const SHIPPED: &[ShippedRun] = &[
 /// models folder's `SHA256SUMS` lists (digests are checked at load); empty
 /// when the folder has no manifest, an error naming a broken one.
 pub fn shipped_runs(models: &std::path::Path) -> Result<Vec<&'static ShippedRun>, String> {
+    // The manifest read once per preset, not once per run.
+    let mut listed: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
     let mut out = Vec::new();
     for r in SHIPPED {
-        if scene::checksums::listed_runs(models, r.preset)?
-            .iter()
-            .any(|s| s == r.skill)
-        {
+        if !listed.contains_key(r.preset) {
+            listed.insert(r.preset, scene::checksums::listed_runs(models, r.preset)?);
+        }
+        if listed[r.preset].iter().any(|s| s == r.skill) {
             out.push(r);
         }
     }
     Ok(out)
+}
+
+/// Every policy key some agent needs, in the registry's order (each once).
+pub fn policy_keys() -> Vec<&'static str> {
+    let mut keys: Vec<&'static str> = Vec::new();
+    for k in REGISTRY.iter().flat_map(|e| e.policies) {
+        if !keys.contains(k) {
+            keys.push(k);
+        }
+    }
+    keys
 }
 
 /// A fresh agent for one episode; `None` for an unknown agent or one whose

@@ -354,18 +354,11 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     let found;
     let opts = if opts.policies.is_empty() {
         found = Options {
-            policies: [
-                "pointnav",
-                "pointnav-map",
-                "explore",
-                "reacher",
-                "reacher-map",
-                "e2e",
-            ]
-            .iter()
-            .map(|s| (s.to_string(), opts.out.join("runs").join(s)))
-            .filter(|(_, run)| run.join("model.bpk").is_file())
-            .collect(),
+            policies: agents::registry::policy_keys()
+                .into_iter()
+                .map(|s| (s.to_string(), opts.out.join("runs").join(s)))
+                .filter(|(_, run)| run.join("model.bpk").is_file())
+                .collect(),
             ..opts.clone()
         };
         &found
