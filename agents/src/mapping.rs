@@ -121,6 +121,10 @@ impl Default for MapParams {
     }
 }
 
+/// Samples `free_ray` left out as known free (the tests check skips happen).
+#[cfg(test)]
+static SKIPPED_SAMPLES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 pub struct AgentMap {
     pub params: MapParams,
     pub size: usize,
@@ -269,28 +273,33 @@ impl AgentMap {
         self.touch(i);
     }
 
-    fn free_ray(&mut self, from: [f64; 2], to: [f64; 2]) {
+    /// Frees the cells of the samples from `from` towards `to` (see
+    /// `free_ray_batched`), skipping the samples nearer `from` than `skip`
+    /// metres: the caller knows their cells are free already.
+    fn free_ray(&mut self, from: [f64; 2], to: [f64; 2], skip: f64) {
         // The batches below are written for the compiler to vectorise;
         // wider vectors where the CPU has them, chosen at run time (no
         // FMA: every path computes the same bits).
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { self.free_ray_avx2(from, to) };
+            return unsafe { self.free_ray_avx2(from, to, skip) };
         }
-        self.free_ray_batched(from, to)
+        self.free_ray_batched(from, to, skip)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn free_ray_avx2(&mut self, from: [f64; 2], to: [f64; 2]) {
-        self.free_ray_batched(from, to)
+    unsafe fn free_ray_avx2(&mut self, from: [f64; 2], to: [f64; 2], skip: f64) {
+        self.free_ray_batched(from, to, skip)
     }
 
     /// Frees the cells of samples 0.7 cells apart from `from` towards
-    /// `to`, stopping at a known obstacle.
+    /// `to`, stopping at a known obstacle; samples nearer `from` than
+    /// `skip` (m) are left out (their cells must be free: a free cell's
+    /// sample changes nothing, so the map is the same).
     #[inline(always)]
-    fn free_ray_batched(&mut self, from: [f64; 2], to: [f64; 2]) {
+    fn free_ray_batched(&mut self, from: [f64; 2], to: [f64; 2], skip: f64) {
         const BATCH: usize = 8;
         let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
         let n = (d / (self.params.cell * 0.7)).ceil() as usize;
@@ -298,7 +307,15 @@ impl AgentMap {
         let (inv_n, inv_cell) = (1.0 / n.max(1) as f64, 1.0 / self.params.cell);
         let h = self.params.half_extent;
         let (size, edge) = (self.size as u32, self.size as f64 - 1e-6);
-        let mut k0 = 0;
+        // Sample k lies k/n of the way, k·d/n from `from`: the samples
+        // before `first` are all nearer than `skip` (one sample's margin).
+        let mut k0 = if skip > 0.0 && d > 0.0 {
+            ((skip / d * n as f64).floor() as usize).saturating_sub(1)
+        } else {
+            0
+        };
+        #[cfg(test)]
+        SKIPPED_SAMPLES.fetch_add(k0.min(n), std::sync::atomic::Ordering::Relaxed);
         while k0 < n {
             // A batch of samples' cells by multiplying with reciprocals,
             // trusted where the sample lies more than 1e-6 of a cell inside
@@ -356,6 +373,99 @@ impl AgentMap {
         }
     }
 
+    /// How far (m, from `from`, at least `start`) along the segment
+    /// `from`–`to` every cell within `TUBE` cells of it is free: any point
+    /// computed on that line (to rounding, ~1e-13 of a cell) nearer than
+    /// that lies in a free cell. A grid walk (Amanatides–Woo) from `start`,
+    /// each cell it passes checked, and where the line passes within
+    /// `TUBE` of a cell's edge or corner (a straight piece inside a cell
+    /// comes closest to them at its ends) the cells beyond it too.
+    fn free_along(&self, from: [f64; 2], to: [f64; 2], start: f64) -> f64 {
+        const TUBE: f64 = 1e-6;
+        let inv_cell = 1.0 / self.params.cell;
+        let h = self.params.half_extent;
+        let len = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+        if len <= start {
+            return start;
+        }
+        let a = [(from[0] + h) * inv_cell, (from[1] + h) * inv_cell];
+        let b = [(to[0] - from[0]) * inv_cell, (to[1] - from[1]) * inv_cell];
+        let size = self.size as f64;
+        let free = |x: f64, y: f64| {
+            x >= 0.0
+                && y >= 0.0
+                && x < size
+                && y < size
+                && self.state[y as usize * self.size + x as usize] == FREE
+        };
+        // The cells within TUBE of the point v, the point's own included.
+        // (Off the map or within TUBE of its low edges counts as not free;
+        // above that `as usize` is ⌊v⌋, without libm's floor.)
+        let free_near = |v: [f64; 2]| -> bool {
+            if !(v[0] >= TUBE && v[1] >= TUBE) {
+                return false;
+            }
+            let fx = v[0] - (v[0] as usize) as f64;
+            let fy = v[1] - (v[1] as usize) as f64;
+            let near_x = !(TUBE..=1.0 - TUBE).contains(&fx);
+            let near_y = !(TUBE..=1.0 - TUBE).contains(&fy);
+            if !near_x && !near_y {
+                return free(v[0], v[1]);
+            }
+            let xs = if near_x {
+                [v[0] - TUBE, v[0] + TUBE]
+            } else {
+                [v[0]; 2]
+            };
+            let ys = if near_y {
+                [v[1] - TUBE, v[1] + TUBE]
+            } else {
+                [v[1]; 2]
+            };
+            xs.iter().all(|&x| ys.iter().all(|&y| free(x, y)))
+        };
+        let at = |t: f64| [a[0] + t * b[0], a[1] + t * b[1]];
+        // Parameters t in [0, 1] along the segment.
+        let mut t = start / len;
+        let p = at(t);
+        if !free_near(p) {
+            return start;
+        }
+        // (p is on the map: free_near held.)
+        let (mut cx, mut cy) = ((p[0] as usize) as f64, (p[1] as usize) as f64);
+        let step = [b[0].signum(), b[1].signum()];
+        loop {
+            // Where the segment leaves the cell (cx, cy).
+            let edge = |c: f64, d: f64| if d > 0.0 { c + 1.0 } else { c };
+            let tx = if b[0] != 0.0 {
+                (edge(cx, b[0]) - a[0]) / b[0]
+            } else {
+                f64::INFINITY
+            };
+            let ty = if b[1] != 0.0 {
+                (edge(cy, b[1]) - a[1]) / b[1]
+            } else {
+                f64::INFINITY
+            };
+            let exit = tx.min(ty).min(1.0);
+            // The exit point lies on an edge: the cells on both sides of it
+            // (and around a corner it passes near) are checked there.
+            if !free_near(at(exit)) {
+                return t * len;
+            }
+            if exit >= 1.0 {
+                return len;
+            }
+            if tx <= ty {
+                cx += step[0];
+            }
+            if ty <= tx {
+                cy += step[1];
+            }
+            t = exit;
+        }
+    }
+
     /// Marks what the depth camera (at `camera_height`, level) sees from
     /// `pose`: floor and the way to it free, surfaces below
     /// `obstacle_top` obstacles, and goal-mask pixels as goal cells.
@@ -365,6 +475,19 @@ impl AgentMap {
         spec: &DepthSpec,
         camera_height: f64,
         pose: MapPose,
+    ) {
+        self.update_with(obs, spec, camera_height, pose, true)
+    }
+
+    /// `update`; `skip_known` false walks every ray in full (the reference
+    /// its column skips are tested against).
+    fn update_with(
+        &mut self,
+        obs: &Observation,
+        spec: &DepthSpec,
+        camera_height: f64,
+        pose: MapPose,
+        skip_known: bool,
     ) {
         self.frame_goal_points.clear();
         let mut frame_blocks = std::collections::BTreeSet::new();
@@ -383,6 +506,22 @@ impl AgentMap {
             "the map reads every {stride}th pixel but the depth camera renders every {}th",
             cam.stride
         );
+        // The rays of one pixel column all leave `at` along the same line
+        // (`at + d·(fwd + x·right)`): per column, how far along it (m)
+        // every cell is known free, and the line's unit direction. Only an
+        // obstacle can make a free cell not free: a new one cuts the
+        // columns it lies on short of it. A later ray of a column skips
+        // the known part.
+        let mut column_free: Vec<(f64, [f64; 2])> = (0..w)
+            .step_by(stride)
+            .map(|i| {
+                let x = plane.x(i);
+                let u = [fwd[0] + x * right[0], fwd[1] + x * right[1]];
+                let n = u[0].hypot(u[1]);
+                (0.0, [u[0] / n, u[1] / n])
+            })
+            .collect();
+        let cell = self.params.cell;
         for j in (0..h).step_by(stride) {
             let y = plane.y(j);
             for i in (0..w).step_by(stride) {
@@ -403,17 +542,36 @@ impl AgentMap {
                     at[1] + along[0] * fwd[1] + along[1] * right[1],
                 ];
                 let height = camera_height + y * d;
-                if far || height < self.params.floor_band {
-                    self.free_ray(at, p);
+                let floor = far || height < self.params.floor_band;
+                if floor || height < self.params.obstacle_top {
+                    let known = if skip_known {
+                        column_free[i / stride].0
+                    } else {
+                        0.0
+                    };
+                    self.free_ray(at, p, known);
+                    column_free[i / stride].0 = self.free_along(at, p, known);
                     if !far {
                         if let Some(c) = self.cell_of(p) {
-                            self.set(c, FREE);
+                            let new_obstacle = !floor && self.state[c] != OBSTACLE;
+                            self.set(c, if floor { FREE } else { OBSTACLE });
+                            if new_obstacle {
+                                // A line within TUBE of the cell passes its
+                                // centre closer than half its diagonal (plus
+                                // TUBE), and no nearer `at` than that centre's
+                                // projection less the same: cut there, a cell
+                                // short (> 0.71 cell + TUBE).
+                                let q = self.centre(c);
+                                let r = [q[0] - at[0], q[1] - at[1]];
+                                for (len, u) in column_free.iter_mut() {
+                                    let along = r[0] * u[0] + r[1] * u[1];
+                                    let across = (r[0] * u[1] - r[1] * u[0]).abs();
+                                    if across <= 0.75 * cell && along - cell < *len {
+                                        *len = (along - cell).max(0.0);
+                                    }
+                                }
+                            }
                         }
-                    }
-                } else if height < self.params.obstacle_top {
-                    self.free_ray(at, p);
-                    if let Some(c) = self.cell_of(p) {
-                        self.set(c, OBSTACLE);
                     }
                 }
                 if !far && obs.goal_mask.as_ref().is_some_and(|m| m[j * w + i]) {
@@ -800,15 +958,102 @@ mod tests {
                     (from[0] / 0.05).round() * 0.05,
                     (from[1] / 0.05).round() * 0.05,
                 ];
-                a.free_ray(c, [c[0] + 1.0, c[1] + 1.0]);
+                a.free_ray(c, [c[0] + 1.0, c[1] + 1.0], 0.0);
                 free_ray_by_division(&mut b, c, [c[0] + 1.0, c[1] + 1.0]);
             }
-            a.free_ray(from, to);
+            a.free_ray(from, to, 0.0);
             free_ray_by_division(&mut b, from, to);
         }
         assert_eq!(a.state, b.state);
         assert_eq!(a.known, b.known);
         assert!(a.state.iter().filter(|&&s| s == FREE).count() > 1000);
+    }
+
+    #[test]
+    fn column_skips_leave_the_map_as_full_rays_do() {
+        // Frames of random depths (nothing, floor, obstacles, beyond the
+        // range) from random poses, some rows alike so a column's rays
+        // overlap, over random obstacles: the map that skips each column's
+        // known-free part must be the map that walks every ray, cell for
+        // cell, frame after frame (and the skips must happen).
+        let spec = sim::sensors::SensorSuite::objectnav(64, 48, 0.88)
+            .depth
+            .expect("objectnav has depth");
+        let params = MapParams {
+            half_extent: 6.0,
+            ..Default::default()
+        };
+        let (mut a, mut b) = (AgentMap::new(params.clone()), AgentMap::new(params));
+        let mut x = 0.613_f64;
+        let mut next = || {
+            x = (x * 7.13 + 0.291).fract();
+            x
+        };
+        for i in 0..a.state.len() {
+            if next() < 0.002 {
+                a.state[i] = OBSTACLE;
+                b.state[i] = OBSTACLE;
+            }
+        }
+        let plane = sim::sensors::ImagePlane::new(&spec.camera);
+        for frame in 0..60 {
+            let pose = MapPose {
+                a: next() * 4.0 - 2.0,
+                b: next() * 4.0 - 2.0,
+                theta: next() * 6.3 - 3.15,
+            };
+            let mut depth = vec![0.0_f32; 64 * 48];
+            for j in 0..48 {
+                for i in 0..64 {
+                    let r = next();
+                    // Floor rows see the floor where it is (like a camera),
+                    // the others a random depth, now and then none or far.
+                    let y = plane.y(j);
+                    let d = if y < -0.05 && r < 0.9 {
+                        (-0.88 / y).min(5.0)
+                    } else if r < 0.1 {
+                        0.0
+                    } else if r < 0.6 {
+                        5.0
+                    } else {
+                        0.5 + next() * 4.5
+                    };
+                    depth[j * 64 + i] = ((d - 0.5) / 4.5).clamp(0.0, 1.0) as f32;
+                }
+            }
+            let obs = Observation {
+                depth: Some(depth),
+                ..Default::default()
+            };
+            a.update_with(&obs, &spec, 0.88, pose, true);
+            b.update_with(&obs, &spec, 0.88, pose, false);
+            assert!(a.state == b.state, "frame {frame}: maps differ");
+            assert_eq!(a.known, b.known, "frame {frame}");
+            assert_eq!(a.obstacle_version, b.obstacle_version, "frame {frame}");
+        }
+        let skipped = SKIPPED_SAMPLES.load(std::sync::atomic::Ordering::Relaxed);
+        assert!(skipped > 100_000, "{skipped} samples skipped");
+        let free = a.state.iter().filter(|&&s| s == FREE).count();
+        let obstacles = a.state.iter().filter(|&&s| s == OBSTACLE).count();
+        assert!(
+            free > 5000 && obstacles > 1000,
+            "{free} free, {obstacles} obstacles"
+        );
+        // The skip itself: along a free row, a ray's known-free length.
+        let mut m = AgentMap::new(MapParams {
+            half_extent: 2.0,
+            ..Default::default()
+        });
+        m.free_ray([0.01, 0.01], [1.51, 0.01], 0.0);
+        let along = m.free_along([0.01, 0.01], [1.51, 0.01], 0.0);
+        // The samples end 0.7 cell short of 1.5 m and the cells beside a
+        // row's centre line are unknown: the row's own cells up to the last
+        // sample's.
+        assert!(along > 1.4 && along <= 1.5 + 1e-12, "{along}");
+        let wall = m.cell_of([1.0, 0.01]).expect("on the map");
+        m.set(wall, OBSTACLE);
+        let along = m.free_along([0.01, 0.01], [1.51, 0.01], 0.0);
+        assert!((0.9..=1.0).contains(&along), "{along}");
     }
 
     #[test]
@@ -856,7 +1101,7 @@ mod tests {
             ..Default::default()
         });
         assert!(!m.has_frontier(&|_| true) && m.frontiers(&|_| true).is_empty());
-        m.free_ray([0.0, 0.0], [1.0, 0.3]);
+        m.free_ray([0.0, 0.0], [1.0, 0.3], 0.0);
         let all = m.frontiers(&|_| true);
         assert!(!all.is_empty() && m.has_frontier(&|_| true));
         // Only the ones beyond x = 0.9: still some; beyond 5 m: none.
