@@ -784,16 +784,14 @@ impl AgentMap {
         // seen occupied, are usable so the field reaches out of them.
         let reach = (self.params.inflate / self.params.cell).ceil() as i64 + 1;
         let mut sources = Vec::with_capacity(targets.len());
+        let mut near = Vec::with_capacity(targets.len());
         for &t in targets {
             let k = local(t);
             free[k] = true;
             sources.push(grid.centre(k));
-            for q in disc_cells(w, h, (k % w) as i64, (k / w) as i64, reach) {
-                if !obstacle[q] {
-                    free[q] = true;
-                }
-            }
+            near.push(k);
         }
+        free_near_targets(w, h, obstacle, &near, reach, &mut free);
         let origin = [
             wx0 as f64 * self.params.cell - self.params.half_extent,
             wy0 as f64 * self.params.cell - self.params.half_extent,
@@ -839,6 +837,55 @@ impl AgentMap {
 }
 
 /// Cells of a `w` × `h` grid within `r` cells of (cx, cy).
+/// Sets `free` on the cells of a `w` × `h` window within `r` cells (the
+/// discs of `disc_cells`) of any of `targets` that are not `obstacle`: the
+/// union one row span at a time, and a run of targets side by side in a
+/// row (frontiers often are) at once.
+fn free_near_targets(
+    w: usize,
+    h: usize,
+    obstacle: &[bool],
+    targets: &[usize],
+    r: i64,
+    free: &mut [bool],
+) {
+    // Half-widths of the disc's rows: the largest dx with dx² + dy² ≤ r².
+    let half: Vec<i64> = (-r..=r)
+        .map(|dy| {
+            (0..=r)
+                .rev()
+                .find(|dx| dx * dx + dy * dy <= r * r)
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut k = 0;
+    while k < targets.len() {
+        let first = targets[k];
+        let mut last = first;
+        while k + 1 < targets.len() && targets[k + 1] == last + 1 && !(last + 1).is_multiple_of(w) {
+            last += 1;
+            k += 1;
+        }
+        k += 1;
+        let (y, x0, x1) = ((first / w) as i64, (first % w) as i64, (last % w) as i64);
+        for (dy, &hw) in (-r..=r).zip(&half) {
+            let row = y + dy;
+            if row < 0 || row >= h as i64 {
+                continue;
+            }
+            let a = (x0 - hw).max(0) as usize;
+            let b = ((x1 + hw) as usize).min(w - 1);
+            let at = row as usize * w;
+            for (f, &o) in free[at + a..=at + b]
+                .iter_mut()
+                .zip(&obstacle[at + a..=at + b])
+            {
+                *f |= !o;
+            }
+        }
+    }
+}
+
 fn disc_cells(w: usize, h: usize, cx: i64, cy: i64, r: i64) -> impl Iterator<Item = usize> {
     (-r..=r)
         .flat_map(move |dy| (-r..=r).map(move |dx| (dx, dy)))
@@ -967,6 +1014,41 @@ mod tests {
         assert_eq!(a.state, b.state);
         assert_eq!(a.known, b.known);
         assert!(a.state.iter().filter(|&&s| s == FREE).count() > 1000);
+    }
+
+    #[test]
+    fn target_spans_free_the_cells_the_discs_do() {
+        // Random targets (runs of neighbours in a row among them, at the
+        // window's edges too) over random obstacles: the same cells as
+        // disc by disc.
+        let (w, h) = (37, 23);
+        let mut x = 0.271_f64;
+        let mut next = || {
+            x = (x * 9.11 + 0.337).fract();
+            x
+        };
+        let obstacle: Vec<bool> = (0..w * h).map(|_| next() < 0.2).collect();
+        for round in 0..200 {
+            let mut targets = Vec::new();
+            for _ in 0..1 + round % 9 {
+                let t = (next() * (w * h) as f64) as usize;
+                let run = (next() * 6.0) as usize;
+                targets.extend((t..t + run + 1).filter(|&q| q < w * h));
+            }
+            if round % 3 == 0 {
+                targets.sort_unstable();
+            }
+            let r = 1 + round as i64 % 7;
+            let mut want = vec![false; w * h];
+            for &t in &targets {
+                for q in disc_cells(w, h, (t % w) as i64, (t / w) as i64, r) {
+                    want[q] |= !obstacle[q];
+                }
+            }
+            let mut got = vec![false; w * h];
+            free_near_targets(w, h, &obstacle, &targets, r, &mut got);
+            assert!(got == want, "round {round}");
+        }
     }
 
     #[test]
