@@ -953,6 +953,33 @@ mod tests {
         assert!(closer_than([0.0, 0.0], [0.3, 0.4], 0.5 + 1e-15));
     }
 
+    /// Two equal maps (`half_extent`) with the same random obstacles on
+    /// `share` of the cells, and the generator that placed them (started
+    /// at `seed` in (0, 1)) for the rest of the test.
+    fn twin_maps(
+        half_extent: f64,
+        share: f64,
+        seed: f64,
+    ) -> (AgentMap, AgentMap, impl FnMut() -> f64) {
+        let params = MapParams {
+            half_extent,
+            ..Default::default()
+        };
+        let (mut a, mut b) = (AgentMap::new(params.clone()), AgentMap::new(params));
+        let mut x = seed;
+        let mut next = move || {
+            x = (x * 7.31 + 0.173).fract();
+            x
+        };
+        for i in 0..a.state.len() {
+            if next() < share {
+                a.state[i] = OBSTACLE;
+                b.state[i] = OBSTACLE;
+            }
+        }
+        (a, b, next)
+    }
+
     /// `free_ray` as it was written before its batches: samples by
     /// division, each through `cell_of`.
     fn free_ray_by_division(m: &mut AgentMap, from: [f64; 2], to: [f64; 2]) {
@@ -977,22 +1004,7 @@ mod tests {
     fn batched_rays_free_the_cells_the_divisions_give() {
         // Random rays (on and off the map, along cell edges) over random
         // obstacles: both maps must end up the same, cell for cell.
-        let params = MapParams {
-            half_extent: 4.0,
-            ..Default::default()
-        };
-        let (mut a, mut b) = (AgentMap::new(params.clone()), AgentMap::new(params));
-        let mut x = 0.377_f64;
-        let mut next = || {
-            x = (x * 7.31 + 0.173).fract();
-            x
-        };
-        for i in 0..a.state.len() {
-            if next() < 0.02 {
-                a.state[i] = OBSTACLE;
-                b.state[i] = OBSTACLE;
-            }
-        }
+        let (mut a, mut b, mut next) = twin_maps(4.0, 0.02, 0.377);
         for k in 0..3000 {
             let from = [next() * 10.0 - 5.0, next() * 10.0 - 5.0];
             let mut to = [next() * 10.0 - 5.0, next() * 10.0 - 5.0];
@@ -1061,22 +1073,7 @@ mod tests {
         let spec = sim::sensors::SensorSuite::objectnav(64, 48, 0.88)
             .depth
             .expect("objectnav has depth");
-        let params = MapParams {
-            half_extent: 6.0,
-            ..Default::default()
-        };
-        let (mut a, mut b) = (AgentMap::new(params.clone()), AgentMap::new(params));
-        let mut x = 0.613_f64;
-        let mut next = || {
-            x = (x * 7.13 + 0.291).fract();
-            x
-        };
-        for i in 0..a.state.len() {
-            if next() < 0.002 {
-                a.state[i] = OBSTACLE;
-                b.state[i] = OBSTACLE;
-            }
-        }
+        let (mut a, mut b, mut next) = twin_maps(6.0, 0.002, 0.613);
         let plane = sim::sensors::ImagePlane::new(&spec.camera);
         for frame in 0..60 {
             let pose = MapPose {
