@@ -36,6 +36,12 @@ pub struct Metrics {
     pub env_steps_per_s: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub update_samples_per_s: Option<f64>,
+    /// Shares of the rollout's wall time in the policy's forward passes
+    /// and in rendering (timings too).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout_forward_share: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout_render_share: Option<f64>,
 }
 
 /// One curve of a figure: (label, value, colour).

@@ -233,6 +233,10 @@ pub struct TaskEnv {
     /// The pose of the frame last put on the map.
     mapped_pose: Option<MapPose>,
     actions: Vec<u8>,
+    /// Seconds spent in `step` and, of those, rendering (`Env::observe`),
+    /// since the trainer last zeroed them (its throughput report).
+    pub step_s: f64,
+    pub render_s: f64,
 }
 
 /// The map a training environment keeps: the controller's cells and
@@ -366,6 +370,8 @@ impl TaskEnv {
             map: None,
             mapped_pose: None,
             actions: Vec::new(),
+            step_s: 0.0,
+            render_s: 0.0,
         };
         if skill == Skill::Explore || t.params.agent_map {
             let first = t.env.observe();
@@ -445,10 +451,25 @@ impl TaskEnv {
     /// the next episode). `obs` is the observation after the step (the
     /// next episode's first when it ended).
     pub fn step(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
+        let started = std::time::Instant::now();
+        let out = self.step_untimed(action);
+        self.step_s += started.elapsed().as_secs_f64();
+        out
+    }
+
+    /// `env.observe()`, its time added to `render_s`.
+    fn observe_timed(&mut self) -> Observation {
+        let started = std::time::Instant::now();
+        let obs = self.env.observe();
+        self.render_s += started.elapsed().as_secs_f64();
+        obs
+    }
+
+    fn step_untimed(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
         let before = self.env.distance;
         self.env.step(action);
         self.prev_action = 1 + action as i64;
-        let mut obs = self.env.observe();
+        let mut obs = self.observe_timed();
         // An ended episode's last frame is never read: the next starts a map.
         if !self.env.done {
             self.map_step(action, &obs);
@@ -508,7 +529,7 @@ impl TaskEnv {
         self.goal = goal;
         self.reward = 0.0;
         self.prev_action = 0;
-        let first = self.env.observe();
+        let first = self.observe_timed();
         self.start_seen(&first);
         self.start_map(&first);
         first
@@ -683,6 +704,8 @@ impl TaskEnv {
             map: None,
             mapped_pose: None,
             actions: Vec::new(),
+            step_s: 0.0,
+            render_s: 0.0,
         };
         if let Some(fresh) = replay {
             t.replay_map(s, fresh)?;

@@ -152,6 +152,11 @@ pub struct UpdateReport {
     pub teacher_loss: f64,
     pub rollout_s: f64,
     pub update_s: f64,
+    /// Of the rollout: the policy's forward passes, and rendering (the
+    /// environments' share of their steps spent in `Env::observe`, applied
+    /// to the steps' wall time), seconds.
+    pub forward_s: f64,
+    pub render_s: f64,
 }
 
 impl UpdateReport {
@@ -166,13 +171,15 @@ impl UpdateReport {
             self.teacher_loss,
             self.rollout_s,
             self.update_s,
+            self.forward_s,
+            self.render_s,
         ]
         .map(f64::to_bits);
         serde_json::to_vec(&(&self.episodes, floats)).expect("a report serialises")
     }
 
     fn from_bytes(bytes: &[u8]) -> UpdateReport {
-        let (episodes, f): (Vec<EpisodeStats>, [u64; 7]) =
+        let (episodes, f): (Vec<EpisodeStats>, [u64; 9]) =
             serde_json::from_slice(bytes).expect("a report from a worker of this build");
         let f = f.map(f64::from_bits);
         UpdateReport {
@@ -184,6 +191,8 @@ impl UpdateReport {
             teacher_loss: f[4],
             rollout_s: f[5],
             update_s: f[6],
+            forward_s: f[7],
+            render_s: f[8],
         }
     }
 }
@@ -254,13 +263,21 @@ impl Worker {
         (inputs, Tensor::from_data(state, device))
     }
 
+    /// One rollout of `preset.ppo.rollout` steps; with the bootstrap
+    /// values and the seconds spent in the policy's forward passes and,
+    /// of the environments' steps, rendering.
     fn rollout(
         &mut self,
         preset: &Preset,
         episodes: &mut Vec<EpisodeStats>,
         teach: bool,
-    ) -> (Rollout, Vec<f32>) {
+    ) -> (Rollout, Vec<f32>, f64, f64) {
         let n = self.envs.len();
+        let (mut forward_s, mut envs_s) = (0.0, 0.0);
+        for e in &mut self.envs {
+            e.step_s = 0.0;
+            e.render_s = 0.0;
+        }
         let t_len = preset.ppo.rollout;
         let (plain, device) = {
             let _guard = autodiff_lock();
@@ -282,10 +299,12 @@ impl Worker {
         };
         for _ in 0..t_len {
             let (inputs, state) = self.current_inputs(preset, &device);
+            let started = Instant::now();
             let out = plain.forward(inputs, state);
             let logits = floats(out.logits.into_data());
             let values = floats(out.values.into_data());
             self.state = floats(out.state.into_data());
+            forward_s += started.elapsed().as_secs_f64();
             let k = preset.net.actions;
             let mut actions = Vec::with_capacity(n);
             for e in 0..n {
@@ -306,7 +325,9 @@ impl Worker {
                     r.teacher.push(a as i64);
                 }
             }
+            let started = Instant::now();
             let steps = step_envs(&mut self.envs, &actions);
+            envs_s += started.elapsed().as_secs_f64();
             self.frames.clear();
             self.vectors.clear();
             self.categories.clear();
@@ -327,8 +348,15 @@ impl Worker {
         }
         // The critic on the observation after the last step bootstraps GAE.
         let (inputs, state) = self.current_inputs(preset, &device);
+        let started = Instant::now();
         let next = floats(plain.forward(inputs, state).values.into_data());
-        (r, next)
+        forward_s += started.elapsed().as_secs_f64();
+        let (step_s, render_s) = self
+            .envs
+            .iter()
+            .fold((0.0, 0.0), |(a, b), e| (a + e.step_s, b + e.render_s));
+        let render_s = envs_s * render_s / step_s.max(1e-12);
+        (r, next, forward_s, render_s)
     }
 
     /// One rollout and PPO's epochs over it.
@@ -345,8 +373,10 @@ impl Worker {
         let t0 = Instant::now();
         let teacher_weight = preset.ppo.teacher_weight(run_steps);
         let teach = teacher_weight > 0.0 && tasks::has_teacher(preset.skill);
-        let (r, next) = self.rollout(preset, &mut report.episodes, teach);
+        let (r, next, forward_s, render_s) = self.rollout(preset, &mut report.episodes, teach);
         report.rollout_s = t0.elapsed().as_secs_f64();
+        report.forward_s = forward_s;
+        report.render_s = render_s;
         let t1 = Instant::now();
         let n = self.envs.len();
         let t_len = preset.ppo.rollout;
@@ -783,6 +813,12 @@ impl Trainer {
             update_samples_per_s: self.timings.then(|| {
                 (self.steps_per_update() as usize * preset.ppo.epochs) as f64 / update_s.max(1e-9)
             }),
+            rollout_forward_share: self
+                .timings
+                .then(|| mean(&|r| r.forward_s / r.rollout_s.max(1e-9))),
+            rollout_render_share: self
+                .timings
+                .then(|| mean(&|r| r.render_s / r.rollout_s.max(1e-9))),
         };
         self.history.push(m.clone());
         m
@@ -1029,6 +1065,8 @@ fn jsonl(rows: &[Metrics]) -> String {
         let mut m = m.clone();
         m.env_steps_per_s = None;
         m.update_samples_per_s = None;
+        m.rollout_forward_share = None;
+        m.rollout_render_share = None;
         s += &serde_json::to_string(&m).expect("metrics serialise");
         s.push('\n');
     }
@@ -1169,11 +1207,20 @@ pub fn run(
     let mut throughput = String::new();
     while t.env_steps < opts.config.steps {
         let m = t.step();
+        // The rollout's shares: policy forward, rendering, and the rest
+        // (environment logic, the agent's map, encoding, teacher, sampling).
+        let (forward, render) = (
+            m.rollout_forward_share.unwrap_or(0.0),
+            m.rollout_render_share.unwrap_or(0.0),
+        );
         throughput += &format!(
-            "{{\"update\":{},\"env_steps_per_s\":{:.1},\"update_samples_per_s\":{:.1}}}\n",
+            "{{\"update\":{},\"env_steps_per_s\":{:.1},\"update_samples_per_s\":{:.1},\
+             \"rollout_forward_share\":{forward:.3},\"rollout_render_share\":{render:.3},\
+             \"rollout_env_share\":{:.3}}}\n",
             m.update,
             m.env_steps_per_s.unwrap_or(0.0),
-            m.update_samples_per_s.unwrap_or(0.0)
+            m.update_samples_per_s.unwrap_or(0.0),
+            1.0 - forward - render
         );
         progress(&m);
         if t.update % every == 0 {

@@ -472,6 +472,22 @@ fn resumes_exactly(preset: &str, skill: Skill, dir: &Path, data: &Arc<TaskData>)
     let rows = std::fs::read_to_string(parts.join("metrics.jsonl")).unwrap();
     assert_eq!(rows.lines().count(), 4);
     assert!(parts.join("curves.png").is_file());
+    // The timings (not in the reproducible metrics): each rollout's
+    // shares in the policy's forward, rendering and the rest add up.
+    let timings = std::fs::read_to_string(straight.join("throughput.jsonl")).unwrap();
+    assert_eq!(timings.lines().count(), 4);
+    assert!(!rows.contains("share"), "timings leaked into metrics.jsonl");
+    for line in timings.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let share = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {line}"));
+        let (f, r, e) = (
+            share("rollout_forward_share"),
+            share("rollout_render_share"),
+            share("rollout_env_share"),
+        );
+        assert!(f > 0.0 && r > 0.0 && e >= -1e-3, "{line}");
+        assert!((f + r + e - 1.0).abs() < 2e-3, "{line}");
+    }
 }
 
 #[test]
