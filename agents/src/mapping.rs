@@ -308,7 +308,8 @@ impl AgentMap {
         let h = self.params.half_extent;
         let (size, edge) = (self.size as u32, self.size as f64 - 1e-6);
         // Sample k lies k/n of the way, k·d/n from `from`: the samples
-        // before `first` are all nearer than `skip` (one sample's margin).
+        // before the first walked (k0) are all nearer than `skip` (a
+        // sample's spacing to spare).
         let mut k0 = if skip > 0.0 && d > 0.0 {
             ((skip / d * n as f64).floor() as usize).saturating_sub(1)
         } else {
@@ -836,7 +837,6 @@ impl AgentMap {
     }
 }
 
-/// Cells of a `w` × `h` grid within `r` cells of (cx, cy).
 /// Sets `free` on the cells of a `w` × `h` window within `r` cells (the
 /// discs of `disc_cells`) of any of `targets` that are not `obstacle`: the
 /// union one row span at a time, and a run of targets side by side in a
@@ -886,6 +886,7 @@ fn free_near_targets(
     }
 }
 
+/// Cells of a `w` × `h` grid within `r` cells of (cx, cy).
 fn disc_cells(w: usize, h: usize, cx: i64, cy: i64, r: i64) -> impl Iterator<Item = usize> {
     (-r..=r)
         .flat_map(move |dy| (-r..=r).map(move |dx| (dx, dy)))
