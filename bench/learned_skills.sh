@@ -42,5 +42,6 @@ for seed in $seeds; do
     --agent "$agents" --semantic "$semantic" \
     --room-stats "$out/test/room_stats.json" --models "$models" --out "$out/eval-$tag$seed"
   cat "$out/eval-$tag$seed/results.md"
-  python3 "$here/skill_handover.py" "$out/eval-$tag$seed" hlpo hlpo-mapcrop hlpo-map-rl hlpo-map-rl-mapcrop 2rl hlpo-map hlpo-plan planning
+  # shellcheck disable=SC2046 # one argument per agent
+  python3 "$here/skill_handover.py" "$out/eval-$tag$seed" $(echo "$agents" | tr , ' ')
 done

@@ -166,18 +166,22 @@ pub fn policy_reads_map(key: &str) -> bool {
     key.ends_with("-map")
 }
 
-/// One trained skill a models folder may ship: policy key, preset, skill
-/// (its run folder is `PRESET/SKILL/`).
+/// One trained skill a models folder may ship: policy key and preset (its
+/// run folder is `PRESET/SKILL/`, SKILL the skill the key plays).
 pub struct ShippedRun {
     pub key: &'static str,
     pub preset: &'static str,
-    pub skill: &'static str,
 }
 
 impl ShippedRun {
+    /// The skill the run trained (`policy_skill` of its key).
+    pub fn skill(&self) -> &'static str {
+        policy_skill(self.key)
+    }
+
     /// The run folder inside the models folder.
     pub fn dir(&self) -> String {
-        format!("{}/{}", self.preset, self.skill)
+        format!("{}/{}", self.preset, self.skill())
     }
 }
 
@@ -186,27 +190,22 @@ pub const SHIPPED: &[ShippedRun] = &[
     ShippedRun {
         key: "pointnav",
         preset: "cpu-small",
-        skill: "pointnav",
     },
     ShippedRun {
         key: "explore",
         preset: "cpu-small",
-        skill: "explore",
     },
     ShippedRun {
         key: "reacher",
         preset: "cpu-small",
-        skill: "reacher",
     },
     ShippedRun {
         key: "pointnav-map",
         preset: "cpu-small-map",
-        skill: "pointnav",
     },
     ShippedRun {
         key: "reacher-map",
         preset: "cpu-small-map",
-        skill: "reacher",
     },
 ];
 
@@ -221,7 +220,7 @@ pub fn shipped_runs(models: &std::path::Path) -> Result<Vec<&'static ShippedRun>
         if !listed.contains_key(r.preset) {
             listed.insert(r.preset, scene::checksums::listed_runs(models, r.preset)?);
         }
-        if listed[r.preset].iter().any(|s| s == r.skill) {
+        if listed[r.preset].iter().any(|s| s == r.skill()) {
             out.push(r);
         }
     }

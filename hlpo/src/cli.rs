@@ -584,8 +584,10 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             let Some(run) = shipped.iter().find(|r| r.key == *k) else {
                 continue;
             };
-            let skill: hlpo_rl::presets::Skill =
-                run.skill.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            let skill: hlpo_rl::presets::Skill = run
+                .skill()
+                .parse()
+                .map_err(|e: String| anyhow::anyhow!(e))?;
             // The digest `load_shipped` checked is the weights table's.
             let (loaded, model_sha256) =
                 hlpo_rl::policy::LoadedPolicy::load_shipped(&models, run.preset, skill)
