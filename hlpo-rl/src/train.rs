@@ -1033,19 +1033,35 @@ pub fn load_data(
     agent: &landmarks::body::Body,
     skill: Skill,
 ) -> Result<TaskData, String> {
-    let ds = sim::dataset::Dataset::read(dataset, split).map_err(|e| e.to_string())?;
-    let prepared =
-        sim::prepare::prepare(&ds, scenes_dir, agent, None).map_err(|e| e.to_string())?;
+    load_datasets(&[(dataset, scenes_dir)], split, agent, skill).map_err(|(_, e)| e)
+}
+
+/// `load_data` over several (dataset, scenes folder) pairs, in order: the
+/// scenes and episodes of all of them (truth meshes and their
+/// reconstructions side by side, say), as if one dataset listed them. An
+/// error comes with the dataset it is about.
+pub fn load_datasets<'a>(
+    datasets: &[(&'a Path, &Path)],
+    split: &str,
+    agent: &landmarks::body::Body,
+    skill: Skill,
+) -> Result<TaskData, (&'a Path, String)> {
     let mut scenes: Vec<Arc<sim::world::SimScene>> = Vec::new();
-    for t in &prepared.tasks {
-        if !scenes.iter().any(|s| Arc::ptr_eq(s, &t.scene)) {
-            scenes.push(t.scene.clone());
+    let mut tasks = Vec::new();
+    for &(dataset, scenes_dir) in datasets {
+        let fail = |e: String| (dataset, e);
+        let ds = sim::dataset::Dataset::read(dataset, split).map_err(|e| fail(e.to_string()))?;
+        let prepared =
+            sim::prepare::prepare(&ds, scenes_dir, agent, None).map_err(|e| fail(e.to_string()))?;
+        for t in &prepared.tasks {
+            if !scenes.iter().any(|s| Arc::ptr_eq(s, &t.scene)) {
+                scenes.push(t.scene.clone());
+            }
+        }
+        if matches!(skill, Skill::Reacher | Skill::E2e) {
+            tasks.extend(prepared.tasks);
         }
     }
-    let tasks = match skill {
-        Skill::Reacher | Skill::E2e => prepared.tasks,
-        _ => Vec::new(),
-    };
     Ok(TaskData::new(scenes, tasks, POINTNAV_RANDOM_GOALS))
 }
 

@@ -159,11 +159,14 @@ struct TrainArgs {
     #[arg(value_enum)]
     skill: SkillArg,
     /// Dataset folder (ObjectNav-v1); its split's scenes are trained on.
-    #[arg(long)]
-    dataset: PathBuf,
+    /// Repeatable: the scenes and episodes of every one, in order (e.g.
+    /// truth meshes and their reconstructions).
+    #[arg(long, required = true)]
+    dataset: Vec<PathBuf>,
     #[arg(long, default_value = "train")]
     split: String,
-    /// Where `scene_id`s are looked up; default: the dataset's parent.
+    /// Where `scene_id`s are looked up; default: each dataset's parent.
+    /// With one --dataset only.
     #[arg(long)]
     scenes: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = PresetArg::CpuSmall)]
@@ -438,9 +441,22 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     };
     let device = train::device(device_kind).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
-    let scenes_dir = scenes_dir_for(&a.dataset, &a.scenes)?;
-    let data = train::load_data(&a.dataset, &a.split, &scenes_dir, &agent_model, skill)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", a.dataset.display()))?;
+    if a.scenes.is_some() && a.dataset.len() > 1 {
+        bail!("--scenes with several --dataset: each dataset's scenes are found beside it");
+    }
+    let scenes_dirs = a
+        .dataset
+        .iter()
+        .map(|d| scenes_dir_for(d, &a.scenes))
+        .collect::<Result<Vec<PathBuf>>>()?;
+    let pairs: Vec<(&std::path::Path, &std::path::Path)> = a
+        .dataset
+        .iter()
+        .zip(&scenes_dirs)
+        .map(|(d, s)| (d.as_path(), s.as_path()))
+        .collect();
+    let data = train::load_datasets(&pairs, &a.split, &agent_model, skill)
+        .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
     let config = train::TrainConfig {
         task: tasks::TaskParams {
             agent_map: preset.image.map,

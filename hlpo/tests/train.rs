@@ -263,6 +263,43 @@ fn goal_reacher_starts_are_hlpo_hand_overs_within_the_depth_range() {
 }
 
 #[test]
+fn several_datasets_are_trained_on_together_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let agent = landmarks::body::Body::default();
+    let one = train::load_data(&ds, "val", dir.path(), &agent, Skill::Reacher).unwrap();
+    let pair = [(ds.as_path(), dir.path()), (ds.as_path(), dir.path())];
+    let two = train::load_datasets(&pair, "val", &agent, Skill::Reacher).unwrap();
+    // Each dataset's scenes and episodes, the first's then the second's.
+    let n = one.tasks.len();
+    assert!(n >= 10, "{n} episodes");
+    assert_eq!((one.scenes.len(), two.scenes.len()), (1, 2));
+    assert_eq!(two.tasks.len(), 2 * n);
+    for k in 0..n {
+        for t in [&two.tasks[k], &two.tasks[n + k]] {
+            assert_eq!(t.episode.episode_id, one.tasks[k].episode.episode_id);
+            assert_eq!(
+                t.episode.start_position,
+                one.tasks[k].episode.start_position
+            );
+        }
+        assert!(Arc::ptr_eq(&two.tasks[k].scene, &two.scenes[0]));
+        assert!(Arc::ptr_eq(&two.tasks[n + k].scene, &two.scenes[1]));
+    }
+    // PointNav keeps the scenes only.
+    let pn = train::load_datasets(&pair, "val", &agent, Skill::PointNav).unwrap();
+    assert_eq!((pn.scenes.len(), pn.tasks.len()), (2, 0));
+    // A bad second dataset is the one named.
+    let missing = dir.path().join("missing");
+    let bad = [(ds.as_path(), dir.path()), (missing.as_path(), dir.path())];
+    let Err((which, why)) = train::load_datasets(&bad, "val", &agent, Skill::Reacher) else {
+        panic!("a missing dataset must be refused");
+    };
+    assert_eq!(which, missing.as_path());
+    assert!(!why.is_empty());
+}
+
+#[test]
 fn the_oracle_teacher_drives_pointnav_and_goal_reacher_episodes_to_success() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
@@ -589,6 +626,10 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
         (
             vec!["train", "explore", "--preset", "cpu-small-map"],
             "preset cpu-small-map is for pointnav",
+        ),
+        (
+            vec!["train", "pointnav", "--dataset", "other", "--scenes", "s"],
+            "--scenes with several --dataset",
         ),
         (
             vec![
