@@ -152,7 +152,7 @@ pub struct CategorySummary {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Summary {
     pub agent: String,
-    /// "gt" or "noisy" (the semantic sensor's mode).
+    /// "gt", "learned" or "noisy" (the semantic sensor's mode).
     pub semantic: String,
     pub episodes: usize,
     pub success: f64,
@@ -222,15 +222,30 @@ pub fn results_markdown(rows: &[Summary]) -> String {
         })
     };
     let episodes = rows.first().map_or(0, |r| r.episodes);
+    // A learned column only where a segmenter ran (tables without one keep
+    // their bytes).
+    let learned = rows.iter().any(|r| r.semantic == "learned");
+    let columns: Vec<(&str, &str)> = [
+        ("gt", "GT semantic"),
+        ("learned", "Learned semantic"),
+        ("noisy", "Noisy semantic"),
+    ]
+    .into_iter()
+    .filter(|(m, _)| *m != "learned" || learned)
+    .collect();
     let mut s = format!(
-        "# Results\n\n{episodes} episodes per row. Success / SoftSPL / SPL (habitat-lab's definitions).\n\n| Method | GT semantic | Noisy semantic |\n|---|---|---|\n"
+        "# Results\n\n{episodes} episodes per row. Success / SoftSPL / SPL (habitat-lab's definitions).\n\n| Method |"
     );
+    for (_, title) in &columns {
+        s += &format!(" {title} |");
+    }
+    s += &format!("\n|---|{}\n", "---|".repeat(columns.len()));
     for a in &agents {
-        s += &format!(
-            "| {a} | {} | {} |\n",
-            cell(find(a, "gt")),
-            cell(find(a, "noisy"))
-        );
+        s += &format!("| {a} |");
+        for (mode, _) in &columns {
+            s += &format!(" {} |", cell(find(a, mode)));
+        }
+        s += "\n";
     }
     let mut cats: Vec<&String> = rows.iter().flat_map(|r| r.per_category.keys()).collect();
     cats.sort();

@@ -68,14 +68,23 @@ fn series(skill: Skill) -> Vec<Series> {
 
 /// One panel per series, stacked, against environment steps.
 pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
-    let s = series(skill);
+    let x: Vec<u64> = rows.iter().map(|m| m.env_steps).collect();
+    let panels: Vec<(&str, Vec<f64>, [u8; 3])> = series(skill)
+        .into_iter()
+        .map(|(label, f, colour)| (label, rows.iter().map(f).collect(), colour))
+        .collect();
+    render_series(&x, "ENVIRONMENT STEPS", &panels)
+}
+
+/// One panel per (label, values, colour), stacked, against `x` (a count:
+/// steps, frames), whose axis is labelled `x_label`.
+pub fn render_series(x: &[u64], x_label: &str, panels: &[(&str, Vec<f64>, [u8; 3])]) -> RgbImage {
     let (w, ph) = (720u32, 260u32);
-    let mut img = RgbImage::from_pixel(w, ph * s.len() as u32, Rgb([255, 255, 255]));
-    let max_x = rows.last().map(|m| m.env_steps).unwrap_or(1).max(1) as f64;
-    for (k, (label, f, colour)) in s.iter().enumerate() {
+    let mut img = RgbImage::from_pixel(w, ph * panels.len() as u32, Rgb([255, 255, 255]));
+    let max_x = x.last().copied().unwrap_or(1).max(1) as f64;
+    for (k, (label, values, colour)) in panels.iter().enumerate() {
         let top = k as f64 * ph as f64;
         let (x0, x1, y0, y1) = (70.0, w as f64 - 20.0, top + 30.0, top + ph as f64 - 40.0);
-        let values: Vec<f64> = rows.iter().map(f).collect();
         let hi = values.iter().copied().fold(0.0f64, f64::max);
         let hi = if hi <= 1.0 { 1.0 } else { hi.ceil() };
         let axis = [90, 90, 90];
@@ -88,35 +97,33 @@ pub fn render(skill: Skill, rows: &[Metrics]) -> RgbImage {
             font::draw(&mut img, 8, y as i64 - 3, &format!("{v:.2}"), 1, axis);
         }
         for q in 0..=4 {
-            let x = x0 + (x1 - x0) * q as f64 / 4.0;
-            plot_line(&mut img, (x, y1), (x, y1 + 5.0), axis);
+            let xq = x0 + (x1 - x0) * q as f64 / 4.0;
+            plot_line(&mut img, (xq, y1), (xq, y1 + 5.0), axis);
             let steps = max_x * q as f64 / 4.0;
             let text = if steps >= 1e6 {
                 format!("{:.1}M", steps / 1e6)
             } else {
                 format!("{:.0}K", steps / 1e3)
             };
-            font::draw(&mut img, x as i64 - 10, (y1 + 10.0) as i64, &text, 1, axis);
+            font::draw(&mut img, xq as i64 - 10, (y1 + 10.0) as i64, &text, 1, axis);
         }
         font::draw(&mut img, x0 as i64, top as i64 + 10, label, 2, *colour);
         font::draw(
             &mut img,
             (x1 - 160.0) as i64,
             (y1 + 22.0) as i64,
-            "ENVIRONMENT STEPS",
+            x_label,
             1,
             axis,
         );
-        let to_px = |m: &Metrics, v: f64| {
+        let to_px = |at: u64, v: f64| {
             (
-                x0 + (x1 - x0) * m.env_steps as f64 / max_x,
+                x0 + (x1 - x0) * at as f64 / max_x,
                 y1 - (y1 - y0) * (v / hi).clamp(0.0, 1.0),
             )
         };
-        for pair in rows.windows(2) {
-            let a = to_px(&pair[0], f(&pair[0]));
-            let b = to_px(&pair[1], f(&pair[1]));
-            plot_line(&mut img, a, b, *colour);
+        for (xs, vs) in x.windows(2).zip(values.windows(2)) {
+            plot_line(&mut img, to_px(xs[0], vs[0]), to_px(xs[1], vs[1]), *colour);
         }
     }
     img

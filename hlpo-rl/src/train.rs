@@ -65,8 +65,22 @@ pub fn device(kind: DeviceKind) -> Result<Device, String> {
 /// rollouts still run side by side.
 static AUTODIFF: Mutex<()> = Mutex::new(());
 
-fn autodiff_lock() -> std::sync::MutexGuard<'static, ()> {
+pub(crate) fn autodiff_lock() -> std::sync::MutexGuard<'static, ()> {
     AUTODIFF.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+static INIT: Mutex<()> = Mutex::new(());
+
+/// The module `init` makes, drawn right after seeding `device` and with
+/// its parameter ids renumbered (`flat::renumber`, which also draws every
+/// lazily initialised parameter): burn's initialisers draw from one
+/// process-wide generator, so two models initialised at once on two
+/// threads (tests, a trainer beside a segmenter) would interleave their
+/// draws; under this lock each gets exactly its seed's values.
+pub fn seeded_init<M: Module>(device: &Device, seed: u64, init: impl FnOnce() -> M) -> M {
+    let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(seed);
+    flat::renumber(init())
 }
 
 /// The gradient all-reduce a worker's update calls.
@@ -676,10 +690,8 @@ impl Trainer {
             .camera_height;
         let sim = Arc::new(tasks::sim_config(p, &config.task, camera_height));
         let ad = device.autodiff();
-        // burn's initialisers draw from a global generator: seeded here,
-        // once, and the replicas copy the first.
-        ad.seed(config.seed);
-        let mut model = flat::renumber(p.net.init(&ad));
+        // The replicas copy the first.
+        let mut model = seeded_init(&ad, config.seed, || p.net.init(&ad));
         let mut params = flat::params(&model);
         if distributed {
             // Every process initialised from the same seed; rank 0's copy
@@ -1046,23 +1058,37 @@ pub fn load_datasets<'a>(
     agent: &landmarks::body::Body,
     skill: Skill,
 ) -> Result<TaskData, (&'a Path, String)> {
+    let all = dataset_tasks(datasets, split, agent)?;
     let mut scenes: Vec<Arc<sim::world::SimScene>> = Vec::new();
+    for t in &all {
+        if !scenes.iter().any(|s| Arc::ptr_eq(s, &t.scene)) {
+            scenes.push(t.scene.clone());
+        }
+    }
+    let tasks = if matches!(skill, Skill::Reacher | Skill::E2e) {
+        all
+    } else {
+        Vec::new()
+    };
+    Ok(TaskData::new(scenes, tasks, POINTNAV_RANDOM_GOALS))
+}
+
+/// The episodes of one or several (dataset, scenes folder) pairs' `split`,
+/// prepared for `agent`, in the order given; an error names its dataset.
+pub fn dataset_tasks<'a>(
+    datasets: &[(&'a Path, &Path)],
+    split: &str,
+    agent: &landmarks::body::Body,
+) -> Result<Vec<sim::prepare::Task>, (&'a Path, String)> {
     let mut tasks = Vec::new();
     for &(dataset, scenes_dir) in datasets {
         let fail = |e: String| (dataset, e);
         let ds = sim::dataset::Dataset::read(dataset, split).map_err(|e| fail(e.to_string()))?;
         let prepared =
             sim::prepare::prepare(&ds, scenes_dir, agent, None).map_err(|e| fail(e.to_string()))?;
-        for t in &prepared.tasks {
-            if !scenes.iter().any(|s| Arc::ptr_eq(s, &t.scene)) {
-                scenes.push(t.scene.clone());
-            }
-        }
-        if matches!(skill, Skill::Reacher | Skill::E2e) {
-            tasks.extend(prepared.tasks);
-        }
+        tasks.extend(prepared.tasks);
     }
-    Ok(TaskData::new(scenes, tasks, POINTNAV_RANDOM_GOALS))
+    Ok(tasks)
 }
 
 /// What `hlpo train` is asked to do.

@@ -29,7 +29,8 @@ enum Command {
     /// Run agents on a dataset split and report habitat-lab's measures.
     Eval(EvalArgs),
     /// Train a skill (pointnav, explore, reacher) or the E2E baseline
-    /// (e2e) with PPO / DD-PPO.
+    /// (e2e) with PPO / DD-PPO, or the RGB segmenter (segmenter) of the
+    /// learned semantic column.
     Train(TrainArgs),
     /// The whole chain, scans to evaluated agents and a report folder, by
     /// running each stage's tool (the embedded sample unless --scans).
@@ -94,16 +95,22 @@ enum SkillArg {
     Reacher,
     /// The end-to-end baseline's single policy.
     E2e,
+    /// The RGB → ObjectNav-category segmenter (`--semantic learned`),
+    /// supervised by the semantic camera along the oracle's paths;
+    /// scored on --held-out.
+    Segmenter,
 }
 
 impl SkillArg {
-    fn skill(self) -> hlpo_rl::presets::Skill {
+    /// The RL skill (`None`: the segmenter).
+    fn skill(self) -> Option<hlpo_rl::presets::Skill> {
         use hlpo_rl::presets::Skill;
         match self {
-            SkillArg::Pointnav => Skill::PointNav,
-            SkillArg::Explore => Skill::Explore,
-            SkillArg::Reacher => Skill::Reacher,
-            SkillArg::E2e => Skill::E2e,
+            SkillArg::Pointnav => Some(Skill::PointNav),
+            SkillArg::Explore => Some(Skill::Explore),
+            SkillArg::Reacher => Some(Skill::Reacher),
+            SkillArg::E2e => Some(Skill::E2e),
+            SkillArg::Segmenter => None,
         }
     }
 }
@@ -143,6 +150,8 @@ enum SemanticArg {
     Gt,
     /// The "learned semantic" noise model (--noise-*).
     Noisy,
+    /// A trained segmenter's goal mask from the RGB frame (--segmenter).
+    Learned,
 }
 
 impl SemanticArg {
@@ -150,6 +159,7 @@ impl SemanticArg {
         match self {
             SemanticArg::Gt => "gt",
             SemanticArg::Noisy => "noisy",
+            SemanticArg::Learned => "learned",
         }
     }
 }
@@ -169,14 +179,29 @@ struct TrainArgs {
     /// With one --dataset only.
     #[arg(long)]
     scenes: Option<PathBuf>,
-    #[arg(long, value_enum, default_value_t = PresetArg::CpuSmall)]
-    preset: PresetArg,
+    /// The skill's preset (default cpu-small; not for the segmenter).
+    #[arg(long, value_enum)]
+    preset: Option<PresetArg>,
     /// The run folder.
     #[arg(long)]
     out: PathBuf,
-    /// Environment steps, over all workers.
-    #[arg(long, default_value_t = 100_000)]
-    steps: u64,
+    /// Environment steps, over all workers (default 100000; not for the
+    /// segmenter, which counts --epochs).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// The segmenter's held-out datasets (buildings no training dataset
+    /// holds), scored after every epoch. Repeatable; segmenter only.
+    #[arg(long)]
+    held_out: Vec<PathBuf>,
+    /// The held-out datasets' split.
+    #[arg(long, default_value = "val")]
+    held_out_split: String,
+    /// The segmenter's passes over its training frames (default 8).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// The segmenter decoder's kernel, 3 or 1 (default 3).
+    #[arg(long)]
+    decoder_kernel: Option<usize>,
     /// DD-PPO workers, each with the preset's environments: threads of this
     /// process (default 1), processes of this machine with
     /// --worker-processes, or under `mpirun -np N` (a build with
@@ -273,6 +298,10 @@ struct EvalArgs {
     noise_false_positive: f64,
     #[arg(long, default_value_t = 0.03)]
     noise_confusion: f64,
+    /// The segmenter of `--semantic learned`: a `hlpo train segmenter`
+    /// run folder.
+    #[arg(long)]
+    segmenter: Option<PathBuf>,
     /// The object-to-room statistic (`roomstats`) HLPO's global policy
     /// ranks landmarks with.
     #[arg(long)]
@@ -379,6 +408,15 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     use hlpo_rl::{comm, presets, tasks, train};
+    let Some(skill) = a.skill.skill() else {
+        return train_segmenter_cmd(a);
+    };
+    if !a.held_out.is_empty() || a.epochs.is_some() || a.decoder_kernel.is_some() {
+        bail!(
+            "--held-out, --epochs and --decoder-kernel are the segmenter's (hlpo train segmenter)"
+        );
+    }
+    let steps = a.steps.unwrap_or(100_000);
     // First: under mpirun, every process must join the one run or stop.
     let mut processes = comm::from_launcher().map_err(|e| anyhow::anyhow!(e))?;
     if a.worker_processes {
@@ -406,8 +444,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         (_, Some(_)) => world,
         (w, None) => w.unwrap_or(1),
     };
-    let skill = a.skill.skill();
-    let preset_name = match a.preset {
+    let preset_name = match a.preset.unwrap_or(PresetArg::CpuSmall) {
         PresetArg::CpuSmall => "cpu-small",
         PresetArg::CpuSmallDepth => "cpu-small-depth",
         PresetArg::CpuSmallMap => "cpu-small-map",
@@ -465,12 +502,12 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         preset,
         workers,
         seed: a.seed,
-        steps: a.steps,
+        steps,
         checkpoint_every: a.checkpoint_every,
         window: 100,
     };
     let bar = if std::io::stderr().is_terminal() && rank == 0 {
-        ProgressBar::new(a.steps)
+        ProgressBar::new(steps)
     } else {
         ProgressBar::hidden()
     };
@@ -519,6 +556,87 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
             "{}: {} updates, {} steps: success {:.3} SPL {:.3} distance to goal {:.2} m, area {:.1} m² → {}",
             skill.name(), m.update, m.env_steps, m.success, m.spl, m.distance_to_goal, m.area_m2, a.out.display()
         );
+    }
+    Ok(())
+}
+
+/// `hlpo train segmenter`: frames along the oracle's paths of the
+/// training and held-out datasets, then the segmenter's run.
+fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
+    use hlpo_rl::{segmenter, train};
+    let refused = [
+        ("--preset", a.preset.is_some()),
+        ("--steps", a.steps.is_some()),
+        ("--workers", a.workers.is_some()),
+        ("--worker-processes", a.worker_processes),
+        ("--resume", a.resume),
+        ("--envs", a.envs.is_some()),
+        ("--teacher-coef", a.teacher_coef.is_some()),
+        ("--teacher-steps", a.teacher_steps.is_some()),
+    ];
+    if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
+        bail!("{flag} is for the RL skills; the segmenter trains for --epochs in one process");
+    }
+    if a.held_out.is_empty() {
+        bail!("hlpo train segmenter needs --held-out DATASET (buildings it does not train on) to score it");
+    }
+    if a.scenes.is_some() {
+        bail!("--scenes: the segmenter's datasets find their scenes beside them");
+    }
+    let device = train::device(match a.device {
+        DeviceArg::Cpu => train::DeviceKind::Cpu,
+        DeviceArg::Cuda => train::DeviceKind::Cuda,
+    })
+    .map_err(|e| anyhow::anyhow!(e))?;
+    let agent_model = a.body.given()?.unwrap_or_default();
+    let cfg = segmenter::SegmenterConfig {
+        epochs: a
+            .epochs
+            .unwrap_or(segmenter::SegmenterConfig::default().epochs),
+        decoder_kernel: a
+            .decoder_kernel
+            .unwrap_or(segmenter::SegmenterConfig::default().decoder_kernel),
+        seed: a.seed,
+        ..Default::default()
+    };
+    cfg.check().map_err(|e| anyhow::anyhow!(e))?;
+    let frames = |datasets: &[PathBuf], split: &str| -> Result<segmenter::FrameSet> {
+        let dirs = datasets
+            .iter()
+            .map(|d| scenes_dir_for(d, &None))
+            .collect::<Result<Vec<PathBuf>>>()?;
+        let pairs: Vec<(&std::path::Path, &std::path::Path)> = datasets
+            .iter()
+            .zip(&dirs)
+            .map(|(d, s)| (d.as_path(), s.as_path()))
+            .collect();
+        let tasks = train::dataset_tasks(&pairs, split, &agent_model)
+            .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
+        Ok(segmenter::render_frames(&tasks, &cfg))
+    };
+    let t0 = std::time::Instant::now();
+    let training = frames(&a.dataset, &a.split)?;
+    let held_out = frames(&a.held_out, &a.held_out_split)?;
+    eprintln!(
+        "segmenter: {} training frames, {} held-out frames ({} × {}) in {:.0} s",
+        training.len(),
+        held_out.len(),
+        cfg.width,
+        cfg.height,
+        t0.elapsed().as_secs_f64()
+    );
+    let rows = segmenter::train(&cfg, &training, &held_out, &device, &a.out, &mut |r| {
+        eprintln!(
+            "epoch {}: loss {:.4}, held-out mean IoU {:.3}, goal precision {:.3} recall {:.3}, detection {:.3}/{:.3} ({:.0} s)",
+            r.epoch, r.loss, r.held_out.mean_iou, r.held_out.goal_precision, r.held_out.goal_recall,
+            r.held_out.detection_recall, r.held_out.detection_precision, t0.elapsed().as_secs_f64()
+        );
+    })
+    .map_err(|e| anyhow::anyhow!(e))?;
+    if a.json {
+        println!("{}", serde_json::to_string(&rows.last())?);
+    } else {
+        eprintln!("segmenter → {}", a.out.display());
     }
     Ok(())
 }
@@ -585,6 +703,33 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             modes.push(*m);
         }
     }
+    let segmenter = match (&a.segmenter, modes.contains(&SemanticArg::Learned)) {
+        (Some(run), true) => {
+            let loaded = hlpo_rl::segmenter::LoadedSegmenter::load(run)
+                .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
+            let model = run.join("model.bpk");
+            let bytes = std::fs::read(&model)
+                .with_context(|| format!("{}: cannot read", model.display()))?;
+            weights.insert(
+                "segmenter".to_string(),
+                (
+                    "-".to_string(),
+                    format!(
+                        "RGB {} × {}",
+                        loaded.run.segmenter.width, loaded.run.segmenter.height
+                    ),
+                    "--segmenter".to_string(),
+                    scene::checksums::sha256_hex(&bytes),
+                ),
+            );
+            Some(sim::segment::SegmenterHandle(std::sync::Arc::new(loaded)))
+        }
+        (None, true) => {
+            bail!("--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder)")
+        }
+        (Some(_), false) => bail!("--segmenter without --semantic learned: nothing would read it"),
+        (None, false) => None,
+    };
     let models = a
         .models
         .clone()
@@ -687,6 +832,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 confusion: a.noise_confusion,
                 ..Default::default()
             });
+        }
+        if mode == "learned" {
+            config.segmenter = segmenter.clone();
         }
         for name in &names {
             let tag = if mode == "gt" {

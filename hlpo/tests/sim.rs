@@ -821,3 +821,243 @@ fn the_report_has_the_papers_table_with_both_semantic_columns() {
     let row: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
     assert!(row["decisions"].as_array().is_some_and(|d| !d.is_empty()));
 }
+
+/// A segmenter that knows one colour: the box room's bed is green.
+struct GreenIsBed([usize; 2]);
+
+impl sim::segment::Segmenter for GreenIsBed {
+    fn input_size(&self) -> [usize; 2] {
+        self.0
+    }
+    fn classify(&self, rgb: &[[u8; 3]]) -> Vec<u8> {
+        let bed = sim::segment::class_of("bed").unwrap();
+        rgb.iter()
+            .map(|&c| if c == [0, 255, 0] { bed } else { 0 })
+            .collect()
+    }
+}
+
+#[test]
+fn a_segmenter_gives_the_goal_mask_from_the_rgb_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = CameraSpec {
+        width: 64,
+        height: 48,
+        hfov_deg: 60.0,
+        position: [0.0, 0.88, 0.0],
+        stride: 1,
+        resampled_to: Vec::new(),
+    };
+    let sensors = SensorSuite {
+        depth: None,
+        rgb: None,
+        semantic: Some(camera),
+    };
+    let gt = SimConfig {
+        sensors,
+        ..Default::default()
+    };
+    let with = |size: [usize; 2]| SimConfig {
+        segmenter: Some(sim::segment::SegmenterHandle(Arc::new(GreenIsBed(size)))),
+        ..gt.clone()
+    };
+    // Facing the bed: only the bed is green, so a segmenter at the
+    // camera's size marks exactly the semantic camera's goal pixels.
+    let at_bed = |config: SimConfig| {
+        room_env(dir.path(), [7.5, 0.0, 2.0], -FRAC_PI_2, config)
+            .observe()
+            .goal_mask
+            .unwrap()
+    };
+    let truth = at_bed(gt.clone());
+    assert!(truth.iter().filter(|&&m| m).count() > 100);
+    assert_eq!(at_bed(with([64, 48])), truth);
+    // At half the size each mask pixel reads its 2 × 2 block's class:
+    // the mask differs from the truth only on the bed's outline.
+    let half = at_bed(with([32, 24]));
+    assert_eq!(half.len(), 64 * 48);
+    let differ = half.iter().zip(&truth).filter(|(a, b)| a != b).count();
+    assert!(
+        differ > 0 && differ < truth.iter().filter(|&&m| m).count() / 4,
+        "{differ}"
+    );
+    // Facing the wall: no green, no goal.
+    let wall = room_env(dir.path(), [2.0, 0.0, 2.0], FRAC_PI_2, with([64, 48]));
+    assert!(wall.observe().goal_mask.unwrap().iter().all(|&m| !m));
+}
+
+#[test]
+fn a_trained_segmenter_is_the_learned_semantic_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let train_ds = common::virtual_dataset(&dir.path().join("train"), &[4], 4);
+    let held_out = common::virtual_dataset(&dir.path().join("held"), &[5], 2);
+    let run = dir.path().join("segmenter");
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let (train_s, held_s, run_s) = (path(&train_ds), path(&held_out), path(&run));
+    let trained = hlpo(
+        &[
+            "train",
+            "segmenter",
+            "--dataset",
+            &train_s,
+            "--split",
+            "val",
+            "--held-out",
+            &held_s,
+            "--epochs",
+            "1",
+            "--out",
+            &run_s,
+        ],
+        "2",
+    );
+    common::ok(trained, "hlpo train segmenter");
+    for f in [
+        "config.json",
+        "model.bpk",
+        "metrics.jsonl",
+        "scores.json",
+        "curves.png",
+    ] {
+        assert!(run.join(f).is_file(), "{f}");
+    }
+    let scores: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("scores.json")).unwrap()).unwrap();
+    assert_eq!(scores["iou"].as_array().unwrap().len(), 22);
+    assert!(scores["frames"].as_u64().unwrap() > 0);
+    let report = |out: &Path, threads: &str| {
+        let out_s = path(out);
+        hlpo(
+            &[
+                "eval",
+                "--dataset",
+                &held_s,
+                "--split",
+                "val",
+                "--agent",
+                "hlpo-plan,planning",
+                "--semantic",
+                "gt,learned",
+                "--segmenter",
+                &run_s,
+                "--episodes",
+                "2",
+                "--out",
+                &out_s,
+            ],
+            threads,
+        )
+    };
+    let out = dir.path().join("report");
+    common::ok(report(&out, "2"), "hlpo eval --semantic learned");
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(
+        md.contains("| Method | GT semantic | Learned semantic | Noisy semantic |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| segmenter | - | RGB 64 × 48 | --segmenter |"),
+        "{md}"
+    );
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let modes: Vec<&str> = rows
+        .iter()
+        .map(|r| r["semantic"].as_str().unwrap())
+        .collect();
+    assert_eq!(modes, ["gt", "gt", "learned", "learned"]);
+    // The network's masks do not depend on the thread count.
+    let out1 = dir.path().join("report1");
+    common::ok(report(&out1, "1"), "the same on one thread");
+    for f in [
+        "episodes_hlpo-plan-learned.jsonl",
+        "episodes_planning-learned.jsonl",
+        "results.md",
+    ] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(out1.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // Misuse and bad runs: one clear error each, before any episode.
+    for (args, want) in [
+        (
+            vec!["--semantic", "learned"],
+            "--semantic learned needs --segmenter",
+        ),
+        (
+            vec!["--segmenter", run_s.as_str()],
+            "--segmenter without --semantic learned",
+        ),
+        (
+            vec!["--semantic", "learned", "--segmenter", held_s.as_str()],
+            "config.json",
+        ),
+    ] {
+        let mut all = vec![
+            "eval",
+            "--dataset",
+            &held_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+        ];
+        all.extend(args.iter().copied());
+        let o = hlpo(&all, "2");
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let truncated = dir.path().join("truncated");
+    std::fs::create_dir_all(&truncated).unwrap();
+    std::fs::copy(run.join("config.json"), truncated.join("config.json")).unwrap();
+    let model = std::fs::read(run.join("model.bpk")).unwrap();
+    std::fs::write(truncated.join("model.bpk"), &model[..model.len() / 2]).unwrap();
+    let t = path(&truncated);
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            &held_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--semantic",
+            "learned",
+            "--segmenter",
+            &t,
+        ],
+        "2",
+    );
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("model.bpk"), "{err}");
+    // The segmenter's own flags: the RL ones are refused, a held-out set required.
+    for (args, want) in [
+        (
+            vec!["--held-out", held_s.as_str(), "--steps", "9"],
+            "--steps is for the RL skills",
+        ),
+        (vec![], "needs --held-out"),
+    ] {
+        let mut all = vec![
+            "train",
+            "segmenter",
+            "--dataset",
+            &train_s,
+            "--split",
+            "val",
+            "--out",
+        ];
+        let again = path(&dir.path().join("again"));
+        all.push(&again);
+        all.extend(args.iter().copied());
+        let o = hlpo(&all, "2");
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}

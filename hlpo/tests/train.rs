@@ -632,6 +632,25 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
             "--scenes with several --dataset",
         ),
         (
+            vec!["train", "pointnav", "--epochs", "3"],
+            "--held-out, --epochs and --decoder-kernel are the segmenter's",
+        ),
+        (
+            vec!["train", "segmenter", "--held-out", "h", "--resume"],
+            "--resume is for the RL skills",
+        ),
+        (
+            vec![
+                "train",
+                "segmenter",
+                "--held-out",
+                "h",
+                "--decoder-kernel",
+                "5",
+            ],
+            "segmenter decoder kernel 5: 1 or 3",
+        ),
+        (
             vec![
                 "train",
                 "pointnav",

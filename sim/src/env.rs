@@ -4,7 +4,7 @@
 //! `soft_spl`, collisions) with the same definitions.
 
 use crate::dataset::{Episode, GoalObject};
-use crate::sensors::{self, Observation, SensorSuite};
+use crate::sensors::{self, CameraSpec, Observation, SensorSuite};
 use crate::world::SimScene;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::sync::Arc;
@@ -61,6 +61,10 @@ pub struct SimConfig {
     /// Seeds the noise (per episode and step).
     #[serde(default)]
     pub seed: u64,
+    /// A segmenter's goal mask ("learned semantic") instead of the
+    /// semantic camera's; never with `semantic_noise`.
+    #[serde(skip)]
+    pub segmenter: Option<crate::segment::SegmenterHandle>,
 }
 
 impl Default for SimConfig {
@@ -77,6 +81,7 @@ impl Default for SimConfig {
             sensors: SensorSuite::default(),
             semantic_noise: None,
             seed: 0,
+            segmenter: None,
         }
     }
 }
@@ -474,7 +479,7 @@ impl Env {
         let mut obs = match last.as_ref() {
             Some((k, frames)) if *k == key => frames.clone(),
             _ => {
-                let frames = sensors::observe(
+                let mut frames = sensors::observe(
                     &self.scene,
                     suite,
                     self.position,
@@ -482,6 +487,9 @@ impl Env {
                     self.pitch,
                     &self.episode.object_category,
                 );
+                if let (Some(seg), Some(spec)) = (&self.config.segmenter, &suite.semantic) {
+                    frames.goal_mask = Some(self.segmented_goal_mask(&*seg.0, spec));
+                }
                 *last = Some((key, frames.clone()));
                 frames
             }
@@ -518,6 +526,22 @@ impl Env {
             ));
         }
         obs
+    }
+
+    /// The goal mask a segmenter gives: an RGB frame rendered at its size
+    /// with the semantic camera's pose, classified, read at `spec`'s size.
+    fn segmented_goal_mask(
+        &self,
+        seg: &dyn crate::segment::Segmenter,
+        spec: &CameraSpec,
+    ) -> Vec<bool> {
+        let size = seg.input_size();
+        let camera = crate::segment::input_camera(spec, size);
+        let pose = sensors::camera_pose(&camera, self.position, self.yaw, self.pitch);
+        let hits = sensors::render_hits(&self.scene, &camera, &pose);
+        let classes = seg.classify(&sensors::rgb_from(&self.scene, &hits));
+        let goal = crate::segment::class_of(&self.episode.object_category);
+        crate::segment::goal_mask_from_classes(&classes, size, spec, goal)
     }
 
     /// The episode's landmarks in its start frame (habitat's GPS axes:

@@ -1,7 +1,7 @@
 //! `sim`: the embedded ObjectNav simulator. Scene loading (`world`), ray
 //! casting, sensors, the environment with habitat-lab's measures (`env`),
 //! ObjectNav-v1 episodes (`dataset`) made ready to run (`prepare`), the
-//! semantic noise model, MCAP recordings and trajectory pictures. It knows
+//! semantic noise model, the learned goal mask's segmenter interface, MCAP recordings and trajectory pictures. It knows
 //! no agent and links no learning framework.
 
 pub mod dataset;
@@ -11,5 +11,6 @@ pub mod picture;
 pub mod prepare;
 pub mod raycast;
 pub mod record;
+pub mod segment;
 pub mod sensors;
 pub mod world;

@@ -1,0 +1,102 @@
+//! The learned goal mask (the paper's data-preparation module): a
+//! segmenter labels every pixel of an RGB frame with an ObjectNav
+//! category or background, and the environment hands agents the pixels of
+//! their goal's category as the goal mask, instead of the semantic
+//! camera's. `sim` knows only this trait; the networks that implement it
+//! live in `hlpo-rl`, so the simulator links no learning framework.
+
+use crate::sensors::{nearest_source, CameraSpec};
+use std::sync::Arc;
+
+/// Class 0 is background; class `1 + k` is `scene::vocab::OBJECTNAV_CATEGORIES[k]`.
+pub const CLASSES: usize = 1 + scene::vocab::OBJECTNAV_CATEGORIES.len();
+
+pub trait Segmenter: Send + Sync {
+    /// The (width, height) of the RGB frame it reads; the environment
+    /// renders one at that size with the semantic camera's pose and field
+    /// of view.
+    fn input_size(&self) -> [usize; 2];
+    /// One class per pixel, row-major, of a `input_size` frame.
+    fn classify(&self, rgb: &[[u8; 3]]) -> Vec<u8>;
+}
+
+/// A segmenter in a `SimConfig` (cloned with it, never serialised).
+#[derive(Clone)]
+pub struct SegmenterHandle(pub Arc<dyn Segmenter>);
+
+impl std::fmt::Debug for SegmenterHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [w, h] = self.0.input_size();
+        write!(f, "Segmenter({w} × {h})")
+    }
+}
+
+/// The class of a goal category (`None` outside the 21 ObjectNav ones: a
+/// segmenter of those never labels it).
+pub fn class_of(category: &str) -> Option<u8> {
+    scene::vocab::objectnav_index(category).map(|k| 1 + k as u8)
+}
+
+/// The camera the segmenter reads: `like`'s pose and field of view at the
+/// segmenter's size, every pixel.
+pub fn input_camera(like: &CameraSpec, size: [usize; 2]) -> CameraSpec {
+    CameraSpec {
+        width: size[0],
+        height: size[1],
+        stride: 1,
+        resampled_to: Vec::new(),
+        ..like.clone()
+    }
+}
+
+/// The goal mask at `spec`'s size from a class map of `size`: each mask
+/// pixel reads its nearest class pixel.
+pub fn goal_mask_from_classes(
+    classes: &[u8],
+    size: [usize; 2],
+    spec: &CameraSpec,
+    goal: Option<u8>,
+) -> Vec<bool> {
+    let [cw, ch] = size;
+    let mut out = Vec::with_capacity(spec.width * spec.height);
+    for j in 0..spec.height {
+        let sj = nearest_source(j, ch, spec.height);
+        for i in 0..spec.width {
+            let c = classes[sj * cw + nearest_source(i, cw, spec.width)];
+            out.push(goal == Some(c));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_class_map_is_read_by_nearest_pixel_at_the_mask_size() {
+        let spec = input_camera(
+            &CameraSpec {
+                width: 4,
+                height: 2,
+                hfov_deg: 79.0,
+                position: [0.0, 0.88, 0.0],
+                stride: 2,
+                resampled_to: Vec::new(),
+            },
+            [4, 2],
+        );
+        // A 2 × 1 class map doubled to 4 × 2 by hand: left half class 3.
+        let mask = goal_mask_from_classes(&[3, 5], [2, 1], &spec, Some(3));
+        assert_eq!(
+            mask,
+            vec![true, true, false, false, true, true, false, false]
+        );
+        assert!(goal_mask_from_classes(&[3, 5], [2, 1], &spec, None)
+            .iter()
+            .all(|&m| !m));
+        assert_eq!(class_of("chair"), Some(1));
+        assert_eq!(CLASSES, 22);
+        assert_eq!(class_of("door"), None);
+    }
+}
