@@ -155,17 +155,22 @@ fn a_blocked_step_sees_what_a_fresh_render_sees() {
     assert!(!same(&turned, &before), "a turn sees something else");
 }
 
-#[test]
-fn cameras_see_planar_depth_colours_and_instances() {
-    let dir = tempfile::tempdir().unwrap();
-    let camera = CameraSpec {
-        width: 65,
-        height: 49,
+/// A 60° camera at habitat's 0.88 m, every pixel.
+fn box_room_camera(width: usize, height: usize) -> CameraSpec {
+    CameraSpec {
+        width,
+        height,
         hfov_deg: 60.0,
         position: [0.0, 0.88, 0.0],
         stride: 1,
         resampled_to: Vec::new(),
-    };
+    }
+}
+
+#[test]
+fn cameras_see_planar_depth_colours_and_instances() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = box_room_camera(65, 49);
     let sensors = SensorSuite {
         depth: Some(DepthSpec {
             camera: camera.clone(),
@@ -840,14 +845,7 @@ impl sim::segment::Segmenter for GreenIsBed {
 #[test]
 fn a_segmenter_gives_the_goal_mask_from_the_rgb_frame() {
     let dir = tempfile::tempdir().unwrap();
-    let camera = CameraSpec {
-        width: 64,
-        height: 48,
-        hfov_deg: 60.0,
-        position: [0.0, 0.88, 0.0],
-        stride: 1,
-        resampled_to: Vec::new(),
-    };
+    let camera = box_room_camera(64, 48);
     let sensors = SensorSuite {
         depth: None,
         rgb: None,
