@@ -563,7 +563,14 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
 /// `hlpo train segmenter`: frames along the oracle's paths of the
 /// training and held-out datasets, then the segmenter's run.
 fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
-    use hlpo_rl::{segmenter, train};
+    use hlpo_rl::{comm, segmenter, train};
+    // N copies under mpirun would train into one folder at once.
+    if comm::from_launcher()
+        .map_err(|e| anyhow::anyhow!(e))?
+        .is_some()
+    {
+        bail!("the segmenter trains in one process: run hlpo train segmenter without mpirun");
+    }
     let refused = [
         ("--preset", a.preset.is_some()),
         ("--steps", a.steps.is_some()),
