@@ -290,6 +290,8 @@ fn episode_frames(t: &Task, cfg: &SegmenterConfig) -> FrameSet {
         t.goal.clone(),
         t.category_id,
     ) else {
+        // `prepare` has already left out (and counted) episodes that
+        // cannot start.
         return out;
     };
     let goal = sim::segment::class_of(&t.episode.object_category);
