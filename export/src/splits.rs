@@ -29,11 +29,7 @@ pub fn parse(s: &str) -> Result<Vec<(String, f64)>, String> {
 /// (largest remainders), every split with a positive share getting a scene
 /// while there are enough.
 pub fn assign(n: usize, splits: &[(String, f64)], seed: u64) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let mut rng = scene::rng::SplitMix64::keyed(seed, "splits");
-    for i in (1..n).rev() {
-        order.swap(i, rng.below(i + 1));
-    }
+    let order = scene::rng::SplitMix64::keyed(seed, "splits").permutation(n);
     let total: f64 = splits.iter().map(|s| s.1).sum();
     let exact: Vec<f64> = splits.iter().map(|s| s.1 / total * n as f64).collect();
     let mut counts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();

@@ -327,14 +327,24 @@ fn episode_frames(t: &Task, cfg: &SegmenterConfig) -> FrameSet {
     out
 }
 
-/// A frame as the network reads it: `[3, h, w]` in [−0.5, 0.5].
-fn normalised(rgb: &[[u8; 3]], w: usize, h: usize) -> Planes {
-    let n = w * h;
+/// A frame's channels as planes `[3][n]`: value / 255 · `bright` · the
+/// channel's `gain` (in that order: the augmentation's bits).
+fn unit_planes(rgb: &[[u8; 3]], bright: f32, gain: [f32; 3]) -> Vec<f32> {
+    let n = rgb.len();
     let mut v = vec![0.0f32; 3 * n];
     for (k, p) in rgb.iter().enumerate() {
         for c in 0..3 {
-            v[c * n + k] = p[c] as f32 / 255.0 - 0.5;
+            v[c * n + k] = p[c] as f32 / 255.0 * bright * gain[c];
         }
+    }
+    v
+}
+
+/// A frame as the network reads it: `[3, h, w]` in [−0.5, 0.5].
+fn normalised(rgb: &[[u8; 3]], w: usize, h: usize) -> Planes {
+    let mut v = unit_planes(rgb, 1.0, [1.0; 3]);
+    for x in v.iter_mut() {
+        *x -= 0.5;
     }
     Planes { c: 3, h, w, v }
 }
@@ -350,12 +360,7 @@ fn augmented(rgb: &[[u8; 3]], w: usize, h: usize, a: &Augment, rng: &mut SplitMi
         uniform(rng, a.colour),
     ];
     let blur = rng.f64() < a.blur;
-    let mut v = vec![0.0f32; 3 * n];
-    for (k, p) in rgb.iter().enumerate() {
-        for c in 0..3 {
-            v[c * n + k] = p[c] as f32 / 255.0 * bright * gains[c];
-        }
-    }
+    let mut v = unit_planes(rgb, bright, gains);
     if blur {
         let src = v.clone();
         for c in 0..3 {
@@ -433,7 +438,7 @@ pub fn score(frames: &FrameSet, predicted: &[u8]) -> Scores {
     let mut in_pred = [0u64; CLASSES];
     let mut right = 0u64;
     let (mut tp, mut fp, mut fneg) = (0u64, 0u64, 0u64);
-    let (mut seen, mut detected, mut flagged, mut flagged_true) = (0usize, 0usize, 0usize, 0usize);
+    let (mut seen, mut detected, mut flagged) = (0usize, 0usize, 0usize);
     assert_eq!(
         predicted.len(),
         frames.labels.len(),
@@ -460,7 +465,6 @@ pub fn score(frames: &FrameSet, predicted: &[u8]) -> Scores {
         seen += visible as usize;
         detected += (visible && shown) as usize;
         flagged += shown as usize;
-        flagged_true += (visible && shown) as usize;
     }
     let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let iou: Vec<Option<f64>> = (0..CLASSES)
@@ -486,7 +490,7 @@ pub fn score(frames: &FrameSet, predicted: &[u8]) -> Scores {
         goal_recall: ratio(tp, tp + fneg),
         goal_frames: seen,
         detection_recall: ratio(detected as u64, seen as u64),
-        detection_precision: ratio(flagged_true as u64, flagged as u64),
+        detection_precision: ratio(detected as u64, flagged as u64),
     }
 }
 
@@ -633,11 +637,8 @@ pub fn train(
     let mut seen = 0u64;
     let mut done = 0usize;
     for epoch in 1..=cfg.epochs {
-        let mut order: Vec<usize> = (0..train.len()).collect();
-        let mut rng = SplitMix64::keyed(cfg.seed, &format!("segmenter-epoch-{epoch}"));
-        for i in (1..order.len()).rev() {
-            order.swap(i, rng.below(i + 1));
-        }
+        let order = SplitMix64::keyed(cfg.seed, &format!("segmenter-epoch-{epoch}"))
+            .permutation(train.len());
         let mut loss_sum = 0.0f64;
         for batch in order.chunks(cfg.batch) {
             let mut input = Vec::with_capacity(batch.len() * 3 * px);

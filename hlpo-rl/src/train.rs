@@ -427,10 +427,7 @@ impl Worker {
         let per = n / p.minibatches.max(1);
         let mut batches = 0.0;
         for _ in 0..p.epochs {
-            let mut order: Vec<usize> = (0..n).collect();
-            for i in (1..n).rev() {
-                order.swap(i, self.rng.below(i + 1));
-            }
+            let order = self.rng.permutation(n);
             for mb in 0..p.minibatches {
                 let envs = &order[mb * per..(mb + 1) * per];
                 let rows: Vec<usize> = (0..t_len)

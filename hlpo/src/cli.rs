@@ -136,6 +136,16 @@ enum DeviceArg {
     Cuda,
 }
 
+impl DeviceArg {
+    fn kind(self) -> hlpo_rl::train::DeviceKind {
+        use hlpo_rl::train::DeviceKind;
+        match self {
+            DeviceArg::Cpu => DeviceKind::Cpu,
+            DeviceArg::Cuda => DeviceKind::Cuda,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum SuccessArg {
     /// Stop within --success-distance of a view point.
@@ -349,6 +359,24 @@ fn scenes_dir_for(dataset: &std::path::Path, scenes: &Option<PathBuf>) -> Result
     })
 }
 
+/// `scenes_dir_for` of every dataset.
+fn scenes_dirs_for(datasets: &[PathBuf], scenes: &Option<PathBuf>) -> Result<Vec<PathBuf>> {
+    datasets.iter().map(|d| scenes_dir_for(d, scenes)).collect()
+}
+
+/// Each dataset beside its scenes folder, as the trainer's loaders take
+/// them.
+fn pairs<'a>(
+    datasets: &'a [PathBuf],
+    scenes: &'a [PathBuf],
+) -> Vec<(&'a std::path::Path, &'a std::path::Path)> {
+    datasets
+        .iter()
+        .zip(scenes)
+        .map(|(d, s)| (d.as_path(), s.as_path()))
+        .collect()
+}
+
 /// A `--policy SKILL=RUN` argument.
 fn parse_policy(spec: &str) -> Result<(&str, &str)> {
     spec.split_once('=')
@@ -472,28 +500,19 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     if preset.ppo.teacher_coef > 0.0 && preset.ppo.teacher_steps == 0 {
         bail!("--teacher-coef without --teacher-steps: the teacher's weight would be 0 from the start");
     }
-    let device_kind = match a.device {
-        DeviceArg::Cpu => train::DeviceKind::Cpu,
-        DeviceArg::Cuda => train::DeviceKind::Cuda,
-    };
-    let device = train::device(device_kind).map_err(|e| anyhow::anyhow!(e))?;
+    let device = train::device(a.device.kind()).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
     if a.scenes.is_some() && a.dataset.len() > 1 {
         bail!("--scenes with several --dataset: each dataset's scenes are found beside it");
     }
-    let scenes_dirs = a
-        .dataset
-        .iter()
-        .map(|d| scenes_dir_for(d, &a.scenes))
-        .collect::<Result<Vec<PathBuf>>>()?;
-    let pairs: Vec<(&std::path::Path, &std::path::Path)> = a
-        .dataset
-        .iter()
-        .zip(&scenes_dirs)
-        .map(|(d, s)| (d.as_path(), s.as_path()))
-        .collect();
-    let data = train::load_datasets(&pairs, &a.split, &agent_model, skill)
-        .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
+    let scenes_dirs = scenes_dirs_for(&a.dataset, &a.scenes)?;
+    let data = train::load_datasets(
+        &pairs(&a.dataset, &scenes_dirs),
+        &a.split,
+        &agent_model,
+        skill,
+    )
+    .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
     let config = train::TrainConfig {
         task: tasks::TaskParams {
             agent_map: preset.image.map,
@@ -590,11 +609,7 @@ fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
     if a.scenes.is_some() {
         bail!("--scenes: the segmenter's datasets find their scenes beside them");
     }
-    let device = train::device(match a.device {
-        DeviceArg::Cpu => train::DeviceKind::Cpu,
-        DeviceArg::Cuda => train::DeviceKind::Cuda,
-    })
-    .map_err(|e| anyhow::anyhow!(e))?;
+    let device = train::device(a.device.kind()).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
     let cfg = segmenter::SegmenterConfig {
         epochs: a
@@ -608,16 +623,8 @@ fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
     };
     cfg.check().map_err(|e| anyhow::anyhow!(e))?;
     let frames = |datasets: &[PathBuf], split: &str| -> Result<segmenter::FrameSet> {
-        let dirs = datasets
-            .iter()
-            .map(|d| scenes_dir_for(d, &None))
-            .collect::<Result<Vec<PathBuf>>>()?;
-        let pairs: Vec<(&std::path::Path, &std::path::Path)> = datasets
-            .iter()
-            .zip(&dirs)
-            .map(|(d, s)| (d.as_path(), s.as_path()))
-            .collect();
-        let tasks = train::dataset_tasks(&pairs, split, &agent_model)
+        let dirs = scenes_dirs_for(datasets, &None)?;
+        let tasks = train::dataset_tasks(&pairs(datasets, &dirs), split, &agent_model)
             .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
         Ok(segmenter::render_frames(&tasks, &cfg))
     };

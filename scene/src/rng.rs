@@ -62,6 +62,17 @@ impl SplitMix64 {
         (self.f64() * n as f64) as usize % n.max(1)
     }
 
+    /// 0..n in an order drawn by Fisher–Yates from the last index down
+    /// (`below(i + 1)` for i = n − 1 … 1): scene splits, PPO's mini-batches
+    /// and the segmenter's epochs are shuffled by it.
+    pub fn permutation(&mut self, n: usize) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            order.swap(i, self.below(i + 1));
+        }
+        order
+    }
+
     /// An index below `n` by the remainder of the next draw (the virtual
     /// buildings' draws; their files depend on it; 0 when `n` is 0).
     pub fn below_modulo(&mut self, n: usize) -> usize {
