@@ -309,7 +309,8 @@ struct EvalArgs {
     #[arg(long, default_value_t = 0.03)]
     noise_confusion: f64,
     /// The segmenter of `--semantic learned`: a `hlpo train segmenter`
-    /// run folder.
+    /// run folder, or your own ONNX model (`NAME.onnx` with `NAME.json`
+    /// beside it: input size and layout, normalisation, class names).
     #[arg(long)]
     segmenter: Option<PathBuf>,
     /// The object-to-room statistic (`roomstats`) HLPO's global policy
@@ -718,6 +719,27 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         }
     }
     let segmenter = match (&a.segmenter, modes.contains(&SemanticArg::Learned)) {
+        (Some(path), true) if path.extension().is_some_and(|e| e == "onnx") => {
+            let loaded = onnx_segmenter::OnnxSegmenter::load(path)
+                .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
+            let bytes =
+                std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            weights.insert(
+                "segmenter".to_string(),
+                (
+                    "-".to_string(),
+                    format!(
+                        "RGB {} × {} (ONNX, {} classes)",
+                        loaded.spec.width,
+                        loaded.spec.height,
+                        loaded.spec.classes.len()
+                    ),
+                    "--segmenter".to_string(),
+                    scene::checksums::sha256_hex(&bytes),
+                ),
+            );
+            Some(sim::segment::SegmenterHandle(std::sync::Arc::new(loaded)))
+        }
         (Some(run), true) => {
             let loaded = hlpo_rl::segmenter::LoadedSegmenter::load(run)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
@@ -739,7 +761,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             Some(sim::segment::SegmenterHandle(std::sync::Arc::new(loaded)))
         }
         (None, true) => {
-            bail!("--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder)")
+            bail!("--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder, or MODEL.onnx with MODEL.json)")
         }
         (Some(_), false) => bail!("--segmenter without --semantic learned: nothing would read it"),
         (None, false) => None,
@@ -903,7 +925,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         scene::output::write_json(&out.join("results.json"), &rows)?;
         let mut md = eval::results_markdown(&summaries);
         if !weights.is_empty() {
-            md += "\n## Trained weights\n\n| policy | preset | inputs | from | model.bpk SHA-256 |\n|---|---|---|---|---|\n";
+            md += "\n## Trained weights\n\n| policy | preset | inputs | from | weights SHA-256 |\n|---|---|---|---|---|\n";
             for (skill, (preset, inputs, from, sha)) in &weights {
                 md += &format!("| {skill} | {preset} | {inputs} | {from} | `{sha}` |\n");
             }

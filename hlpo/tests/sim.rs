@@ -882,6 +882,107 @@ fn a_segmenter_gives_the_goal_mask_from_the_rgb_frame() {
     // Facing the wall: no green, no goal.
     let wall = room_env(dir.path(), [2.0, 0.0, 2.0], FRAC_PI_2, with([64, 48]));
     assert!(wall.observe().goal_mask.unwrap().iter().all(|&m| !m));
+    // The same rule as an ONNX model run by tract (2g − r − b > 1.5 is
+    // bed, NHWC input, its own ArgMax): the semantic camera's mask again.
+    let onnx = onnx_model_at(dir.path(), 64, 48);
+    let seg = onnx_segmenter::OnnxSegmenter::load(&onnx).unwrap();
+    let config = SimConfig {
+        segmenter: Some(sim::segment::SegmenterHandle(Arc::new(seg))),
+        ..gt.clone()
+    };
+    assert_eq!(at_bed(config.clone()), truth);
+    let wall = room_env(dir.path(), [2.0, 0.0, 2.0], FRAC_PI_2, config);
+    assert!(wall.observe().goal_mask.unwrap().iter().all(|&m| !m));
+}
+
+/// onnx-segmenter's green-is-bed test model in `dir`, its JSON at
+/// `width × height`.
+fn onnx_model_at(dir: &Path, width: usize, height: usize) -> std::path::PathBuf {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../onnx-segmenter/tests/fixtures");
+    let model = dir.join("green_bed.onnx");
+    std::fs::copy(fixtures.join("green_bed_nhwc.onnx"), &model).unwrap();
+    let json = format!(
+        r#"{{"input": {{"width": {width}, "height": {height}, "layout": "nhwc"}}, "classes": ["background", "bed"]}}"#
+    );
+    std::fs::write(dir.join("green_bed.json"), json).unwrap();
+    model
+}
+
+#[test]
+fn an_onnx_segmenter_is_the_learned_semantic_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(&dir.path().join("ds"), &[5], 2);
+    let model = onnx_model_at(dir.path(), 48, 36);
+    let (ds_s, model_s) = (ds.to_str().unwrap(), model.to_str().unwrap());
+    let out = dir.path().join("report");
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            ds_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--semantic",
+            "gt,learned",
+            "--segmenter",
+            model_s,
+            "--episodes",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "2",
+    );
+    common::ok(o, "hlpo eval --segmenter MODEL.onnx");
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    let sha = scene::checksums::sha256_hex(&std::fs::read(&model).unwrap());
+    assert!(
+        md.contains("| Method | GT semantic | Learned semantic |")
+            && md.contains(&format!(
+                "| segmenter | - | RGB 48 × 36 (ONNX, 2 classes) | --segmenter | `{sha}` |"
+            )),
+        "{md}"
+    );
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let modes: Vec<&str> = rows
+        .iter()
+        .map(|r| r["semantic"].as_str().unwrap())
+        .collect();
+    assert_eq!(modes, ["gt", "learned"]);
+    // A JSON that contradicts the model: refused before any episode.
+    std::fs::write(
+        dir.path().join("green_bed.json"),
+        r#"{"input": {"width": 48, "height": 36, "layout": "nchw"}, "classes": ["background", "bed"]}"#,
+    )
+    .unwrap();
+    let out2 = dir.path().join("report2");
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            ds_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--semantic",
+            "learned",
+            "--segmenter",
+            model_s,
+            "--out",
+            out2.to_str().unwrap(),
+        ],
+        "2",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("but its JSON says 1 × 3 × 36 × 48"),
+        "{err}"
+    );
+    assert!(!out2.exists());
 }
 
 #[test]
