@@ -78,6 +78,11 @@ struct PipelineArgs {
     /// Leave the shipped skills out (only --policy and OUT/runs).
     #[arg(long)]
     no_shipped: bool,
+    /// A segmenter for the learned semantic column (a `hlpo train
+    /// segmenter` run folder, or MODEL.onnx with MODEL.json beside it):
+    /// the evaluation runs GT, learned and noisy semantics.
+    #[arg(long)]
+    segmenter: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Rerun every stage even when its outputs are current.
@@ -411,6 +416,7 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
         shipped: (!a.no_shipped).then(|| pipeline::Shipped {
             dir: a.models.unwrap_or_else(hlpo_rl::policy::default_models_dir),
         }),
+        segmenter: a.segmenter,
         seed: a.seed,
         force: a.force,
         tools,
@@ -719,20 +725,25 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         }
     }
     let segmenter = match (&a.segmenter, modes.contains(&SemanticArg::Learned)) {
-        (Some(path), true) if path.extension().is_some_and(|e| e == "onnx") => {
+        (Some(path), true) if sim::segment::is_onnx_model(path) => {
             let loaded = onnx_segmenter::OnnxSegmenter::load(path)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
             let bytes =
                 std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            // Its JSON decides the classes as much as the weights do.
+            let spec_file = onnx_segmenter::spec_path(path);
+            let spec_bytes = std::fs::read(&spec_file)
+                .with_context(|| format!("{}: cannot read", spec_file.display()))?;
             weights.insert(
                 "segmenter".to_string(),
                 (
                     "-".to_string(),
                     format!(
-                        "RGB {} × {} (ONNX, {} classes)",
+                        "RGB {} × {} (ONNX, {} classes; JSON SHA-256 {})",
                         loaded.spec.width,
                         loaded.spec.height,
-                        loaded.spec.classes.len()
+                        loaded.spec.classes.len(),
+                        &scene::checksums::sha256_hex(&spec_bytes)[..16]
                     ),
                     "--segmenter".to_string(),
                     scene::checksums::sha256_hex(&bytes),

@@ -938,10 +938,13 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
     common::ok(o, "hlpo eval --segmenter MODEL.onnx");
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
     let sha = scene::checksums::sha256_hex(&std::fs::read(&model).unwrap());
+    let json_sha =
+        scene::checksums::sha256_hex(&std::fs::read(dir.path().join("green_bed.json")).unwrap());
     assert!(
         md.contains("| Method | GT semantic | Learned semantic |")
             && md.contains(&format!(
-                "| segmenter | - | RGB 48 × 36 (ONNX, 2 classes) | --segmenter | `{sha}` |"
+                "| segmenter | - | RGB 48 × 36 (ONNX, 2 classes; JSON SHA-256 {}) | --segmenter | `{sha}` |",
+                &json_sha[..16]
             )),
         "{md}"
     );

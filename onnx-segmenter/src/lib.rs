@@ -17,15 +17,12 @@
 use serde::Deserialize;
 use sim::segment::Segmenter;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
-/// Where the JSON of `model` is: beside it, same stem.
-pub fn spec_path(model: &Path) -> PathBuf {
-    model.with_extension("json")
-}
+pub use sim::segment::onnx_spec_path as spec_path;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Layout {
@@ -209,6 +206,8 @@ pub struct OnnxSegmenter {
     pub spec: OnnxSpec,
     class_map: Vec<u8>,
     output: Output,
+    /// The output's shape at the JSON's input, as tract inferred it.
+    output_shape: Vec<usize>,
     plan: Arc<TypedRunnableModel>,
 }
 
@@ -252,6 +251,13 @@ impl OnnxSegmenter {
             .plan
             .run(tvec!(input.into()))
             .map_err(|e| format!("running it: {e}"))?;
+        if outputs[0].shape() != self.output_shape.as_slice() {
+            return Err(format!(
+                "it output {}, where its graph says {}",
+                shape_text(outputs[0].shape()),
+                shape_text(&self.output_shape)
+            ));
+        }
         let (w, h) = (self.spec.width, self.spec.height);
         let k = self.class_map.len();
         let mut classes = Vec::with_capacity(w * h);
@@ -364,6 +370,7 @@ fn build(spec: OnnxSpec, bytes: &[u8]) -> Result<OnnxSegmenter, String> {
         class_map: spec.class_map(),
         spec,
         output,
+        output_shape: out_shape,
         plan,
     };
     let grey = vec![[128u8; 3]; seg.spec.width * seg.spec.height];

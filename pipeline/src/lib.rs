@@ -62,6 +62,10 @@ pub struct Options {
     /// The shipped trained skills (`models/`), for every skill neither
     /// `policies` nor `OUT/runs/` gives; `None`: those rows are left out.
     pub shipped: Option<Shipped>,
+    /// A segmenter for the learned semantic column (`hlpo eval
+    /// --segmenter`: a `hlpo train segmenter` run or `MODEL.onnx`);
+    /// `None`: GT and noisy semantics only.
+    pub segmenter: Option<PathBuf>,
     pub seed: u64,
     /// Rerun every stage.
     pub force: bool,
@@ -334,6 +338,16 @@ const SCENE_FILES: &[&str] = &[
     "preview.png",
 ];
 
+/// The files a `--segmenter` reads: `MODEL.onnx` and its JSON, or a
+/// segmenter run's config and weights.
+fn segmenter_files(seg: &Path) -> [PathBuf; 2] {
+    if sim::segment::is_onnx_model(seg) {
+        [seg.to_owned(), sim::segment::onnx_spec_path(seg)]
+    } else {
+        [seg.join("config.json"), seg.join("model.bpk")]
+    }
+}
+
 /// Run the chain. Outputs under `opts.out`: `scans.e57` + `truth/` (sample),
 /// `scene/`, `stats/`, `episodes/`, `eval/`, `report/`, `logs/`,
 /// `pipeline.json`.
@@ -348,6 +362,11 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     {
         if !p.is_file() {
             return Err(file_err(p, "no such file"));
+        }
+    }
+    if let Some(seg) = &opts.segmenter {
+        if let Some(p) = segmenter_files(seg).iter().find(|p| !p.is_file()) {
+            return Err(file_err(p, "no such file (--segmenter)"));
         }
     }
     // Trained skills: those given, else the runs found in OUT/runs/SKILL.
@@ -660,7 +679,11 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             os("--agent"),
             os(agents),
             os("--semantic"),
-            os("gt,noisy"),
+            os(if opts.segmenter.is_some() {
+                "gt,learned,noisy"
+            } else {
+                "gt,noisy"
+            }),
             os("--room-stats"),
             stats.clone().into(),
             os("--episodes"),
@@ -687,6 +710,10 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             spec.push(run);
             args.extend([os("--policy"), spec]);
             inputs.extend([run.join("model.bpk"), run.join("config.json")]);
+        }
+        if let Some(seg) = &opts.segmenter {
+            args.extend([os("--segmenter"), seg.clone().into()]);
+            inputs.extend(segmenter_files(seg));
         }
         if let (Some(m), false) = (&opts.shipped, shipped_skills.is_empty()) {
             args.extend([os("--models"), m.dir.clone().into()]);
@@ -960,6 +987,7 @@ mod tests {
             record_episodes: 0,
             policies: vec![],
             shipped: None,
+            segmenter: None,
             seed: 0,
             force: false,
             tools: tools.path().to_owned(),

@@ -20,6 +20,18 @@ pub trait Segmenter: Send + Sync {
     fn classify(&self, rgb: &[[u8; 3]]) -> Vec<u8>;
 }
 
+/// Whether a `--segmenter` path names a user's ONNX model (else it is a
+/// `hlpo train segmenter` run folder).
+pub fn is_onnx_model(path: &std::path::Path) -> bool {
+    path.extension().is_some_and(|e| e == "onnx")
+}
+
+/// Where the JSON of a user's ONNX segmenter `model` is (`onnx-segmenter`
+/// reads it; the pipeline hashes it): beside it, same stem.
+pub fn onnx_spec_path(model: &std::path::Path) -> std::path::PathBuf {
+    model.with_extension("json")
+}
+
 /// A segmenter in a `SimConfig` (cloned with it, never serialised).
 #[derive(Clone)]
 pub struct SegmenterHandle(pub Arc<dyn Segmenter>);
