@@ -724,58 +724,61 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             modes.push(*m);
         }
     }
-    let segmenter = match (&a.segmenter, modes.contains(&SemanticArg::Learned)) {
+    // The segmenter, what the weights table says of its inputs, and the
+    // file whose SHA-256 it lists.
+    let loaded: Option<(std::sync::Arc<dyn sim::segment::Segmenter>, String, PathBuf)> = match (
+        &a.segmenter,
+        modes.contains(&SemanticArg::Learned),
+    ) {
         (Some(path), true) if sim::segment::is_onnx_model(path) => {
-            let loaded = onnx_segmenter::OnnxSegmenter::load(path)
+            let seg = onnx_segmenter::OnnxSegmenter::load(path)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
-            let bytes =
-                std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
             // Its JSON decides the classes as much as the weights do.
             let spec_file = onnx_segmenter::spec_path(path);
             let spec_bytes = std::fs::read(&spec_file)
                 .with_context(|| format!("{}: cannot read", spec_file.display()))?;
-            weights.insert(
-                "segmenter".to_string(),
-                (
-                    "-".to_string(),
-                    format!(
-                        "RGB {} × {} (ONNX, {} classes; JSON SHA-256 {})",
-                        loaded.spec.width,
-                        loaded.spec.height,
-                        loaded.spec.classes.len(),
-                        &scene::checksums::sha256_hex(&spec_bytes)[..16]
-                    ),
-                    "--segmenter".to_string(),
-                    scene::checksums::sha256_hex(&bytes),
-                ),
+            let inputs = format!(
+                "RGB {} × {} (ONNX, {} classes; JSON SHA-256 {})",
+                seg.spec.width,
+                seg.spec.height,
+                seg.spec.classes.len(),
+                &scene::checksums::sha256_hex(&spec_bytes)[..16]
             );
-            Some(sim::segment::SegmenterHandle(std::sync::Arc::new(loaded)))
+            Some((std::sync::Arc::new(seg), inputs, path.clone()))
         }
         (Some(run), true) => {
-            let loaded = hlpo_rl::segmenter::LoadedSegmenter::load(run)
+            let seg = hlpo_rl::segmenter::LoadedSegmenter::load(run)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
-            let model = run.join("model.bpk");
-            let bytes = std::fs::read(&model)
-                .with_context(|| format!("{}: cannot read", model.display()))?;
-            weights.insert(
-                "segmenter".to_string(),
-                (
-                    "-".to_string(),
-                    format!(
-                        "RGB {} × {}",
-                        loaded.run.segmenter.width, loaded.run.segmenter.height
-                    ),
-                    "--segmenter".to_string(),
-                    scene::checksums::sha256_hex(&bytes),
-                ),
+            let inputs = format!(
+                "RGB {} × {}",
+                seg.run.segmenter.width, seg.run.segmenter.height
             );
-            Some(sim::segment::SegmenterHandle(std::sync::Arc::new(loaded)))
+            Some((std::sync::Arc::new(seg), inputs, run.join("model.bpk")))
         }
         (None, true) => {
             bail!("--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder, or MODEL.onnx with MODEL.json)")
         }
-        (Some(_), false) => bail!("--segmenter without --semantic learned: nothing would read it"),
+        (Some(_), false) => {
+            bail!("--segmenter without --semantic learned: nothing would read it")
+        }
         (None, false) => None,
+    };
+    let segmenter = match loaded {
+        Some((seg, inputs, file)) => {
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("{}: cannot read", file.display()))?;
+            weights.insert(
+                "segmenter".to_string(),
+                (
+                    "-".to_string(),
+                    inputs,
+                    "--segmenter".to_string(),
+                    scene::checksums::sha256_hex(&bytes),
+                ),
+            );
+            Some(sim::segment::SegmenterHandle(seg))
+        }
+        None => None,
     };
     let models = a
         .models

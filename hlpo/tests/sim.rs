@@ -914,27 +914,30 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
     let ds = common::virtual_dataset(&dir.path().join("ds"), &[5], 2);
     let model = onnx_model_at(dir.path(), 48, 36);
     let (ds_s, model_s) = (ds.to_str().unwrap(), model.to_str().unwrap());
-    let out = dir.path().join("report");
-    let o = hlpo(
-        &[
-            "eval",
-            "--dataset",
-            ds_s,
-            "--split",
-            "val",
-            "--agent",
-            "planning",
-            "--semantic",
-            "gt,learned",
-            "--segmenter",
-            model_s,
-            "--episodes",
+    let eval = |semantic: &str, out: &Path| {
+        hlpo(
+            &[
+                "eval",
+                "--dataset",
+                ds_s,
+                "--split",
+                "val",
+                "--agent",
+                "planning",
+                "--semantic",
+                semantic,
+                "--segmenter",
+                model_s,
+                "--episodes",
+                "2",
+                "--out",
+                out.to_str().unwrap(),
+            ],
             "2",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        "2",
-    );
+        )
+    };
+    let out = dir.path().join("report");
+    let o = eval("gt,learned", &out);
     common::ok(o, "hlpo eval --segmenter MODEL.onnx");
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
     let sha = scene::checksums::sha256_hex(&std::fs::read(&model).unwrap());
@@ -962,24 +965,7 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
     )
     .unwrap();
     let out2 = dir.path().join("report2");
-    let o = hlpo(
-        &[
-            "eval",
-            "--dataset",
-            ds_s,
-            "--split",
-            "val",
-            "--agent",
-            "planning",
-            "--semantic",
-            "learned",
-            "--segmenter",
-            model_s,
-            "--out",
-            out2.to_str().unwrap(),
-        ],
-        "2",
-    );
+    let o = eval("learned", &out2);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success() && err.contains("but its JSON says 1 × 3 × 36 × 48"),
