@@ -16,6 +16,7 @@
 
 use serde::Deserialize;
 use sim::segment::Segmenter;
+use sim::sensors::nearest_source;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::Arc;
@@ -272,9 +273,9 @@ impl OnnxSegmenter {
                 let v: Vec<f32> = v.iter().copied().collect();
                 let plane = width * height;
                 for j in 0..h {
-                    let sj = nearest(j, height, h);
+                    let sj = nearest_source(j, height, h);
                     for i in 0..w {
-                        let p = sj * width + nearest(i, width, w);
+                        let p = sj * width + nearest_source(i, width, w);
                         let score = |c: usize| {
                             if channel_last {
                                 v[p * k + c]
@@ -301,9 +302,9 @@ impl OnnxSegmenter {
                 let v = t.to_plain_array_view::<i64>().map_err(|e| e.to_string())?;
                 let v: Vec<i64> = v.iter().copied().collect();
                 for j in 0..h {
-                    let sj = nearest(j, height, h);
+                    let sj = nearest_source(j, height, h);
                     for i in 0..w {
-                        let id = v[sj * width + nearest(i, width, w)];
+                        let id = v[sj * width + nearest_source(i, width, w)];
                         let Some(&c) = usize::try_from(id)
                             .ok()
                             .and_then(|id| self.class_map.get(id))
@@ -319,12 +320,6 @@ impl OnnxSegmenter {
         }
         Ok(classes)
     }
-}
-
-/// The source index of output index `i` when `n_out` samples cover what
-/// `n_src` do (pixel centres).
-fn nearest(i: usize, n_src: usize, n_out: usize) -> usize {
-    (((2 * i + 1) * n_src) / (2 * n_out)).min(n_src - 1)
 }
 
 impl Segmenter for OnnxSegmenter {
@@ -586,14 +581,5 @@ mod tests {
             let e = spec(json).err().unwrap_or_else(|| panic!("{json} parsed"));
             assert!(e.contains(says), "{json}: {e}");
         }
-    }
-
-    #[test]
-    fn nearest_output_pixel_of_a_smaller_output() {
-        // A 4-wide input over a 2-wide output: pixels 0,1 → 0 and 2,3 → 1.
-        let got: Vec<usize> = (0..4).map(|i| nearest(i, 2, 4)).collect();
-        assert_eq!(got, vec![0, 0, 1, 1]);
-        let same: Vec<usize> = (0..5).map(|i| nearest(i, 5, 5)).collect();
-        assert_eq!(same, vec![0, 1, 2, 3, 4]);
     }
 }
