@@ -232,11 +232,7 @@ impl OnnxSegmenter {
     /// The model in `bytes`, checked against `spec` and run once on a grey
     /// frame, so nothing about it fails after the first episode starts.
     pub fn from_bytes(spec: OnnxSpec, bytes: &[u8]) -> Result<OnnxSegmenter, String> {
-        // tract is third-party code on a user's file: a panic inside it is
-        // this model's error, not a crash of the evaluation.
-        catch_unwind(AssertUnwindSafe(|| build(spec, bytes))).unwrap_or_else(|_| {
-            Err("the ONNX runtime (tract) failed on this model (it panicked)".into())
-        })
+        build(spec, bytes)
     }
 
     /// The classes of an RGB frame of the JSON's size, or why the model
@@ -248,10 +244,11 @@ impl OnnxSegmenter {
             .layout
             .input_shape(self.spec.width, self.spec.height);
         let input = Tensor::from_shape(&shape, &values).map_err(|e| e.to_string())?;
-        let outputs = self
-            .plan
-            .run(tvec!(input.into()))
-            .map_err(|e| format!("running it: {e}"))?;
+        let outputs = in_tract("running it", || {
+            self.plan
+                .run(tvec!(input.into()))
+                .map_err(|e| format!("running it: {e}"))
+        })?;
         if outputs[0].shape() != self.output_shape.as_slice() {
             return Err(format!(
                 "it output {}, where its graph says {}",
@@ -334,11 +331,25 @@ impl Segmenter for OnnxSegmenter {
     }
 }
 
+/// tract is third-party code on a user's file: a panic inside it (the
+/// fuzz target found `no entry found for key` in its graph parsing, on a
+/// model whose output names a value no node makes) is this model's
+/// error, not a crash of the evaluation. Only tract's calls are wrapped,
+/// so a panic of ours stays one.
+fn in_tract<T>(what: &str, f: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|_| {
+        Err(format!(
+            "the ONNX runtime (tract) failed on this model while {what} (it panicked)"
+        ))
+    })
+}
+
 fn build(spec: OnnxSpec, bytes: &[u8]) -> Result<OnnxSegmenter, String> {
     let onnx = tract_onnx::onnx();
-    let proto = onnx
-        .proto_model_for_read(&mut &bytes[..])
-        .map_err(|e| format!("not an ONNX model ({e})"))?;
+    let proto = in_tract("decoding it", || {
+        onnx.proto_model_for_read(&mut &bytes[..])
+            .map_err(|e| format!("not an ONNX model ({e})"))
+    })?;
     let graph = proto.graph.as_ref().ok_or("not an ONNX model (no graph)")?;
     check_input(graph, &spec)?;
     let output_name = graph
@@ -346,12 +357,21 @@ fn build(spec: OnnxSpec, bytes: &[u8]) -> Result<OnnxSegmenter, String> {
         .first()
         .map(|o| o.name.clone())
         .ok_or("the model has no output")?;
+    // tract panics on an output that nothing makes: say so first.
+    let made = graph.node.iter().flat_map(|n| n.output.iter());
+    let given = graph.input.iter().map(|i| &i.name);
+    if !made.chain(given).any(|name| *name == output_name) {
+        return Err(format!(
+            "its output `{output_name}` is made by no node of its graph"
+        ));
+    }
     let shape = spec.layout.input_shape(spec.width, spec.height);
-    let typed = onnx
-        .model_for_proto_model(&proto)
-        .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
-        .and_then(|m| m.into_optimized())
-        .map_err(|e| format!("tract cannot run it at {}: {e:#}", shape_text(&shape)))?;
+    let typed = in_tract("reading its graph", || {
+        onnx.model_for_proto_model(&proto)
+            .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
+            .and_then(|m| m.into_optimized())
+            .map_err(|e| format!("tract cannot run it at {}: {e:#}", shape_text(&shape)))
+    })?;
     let fact = typed.output_fact(0).map_err(|e| e.to_string())?.clone();
     let Some(out_shape) = fact.shape.as_concrete().map(|s| s.to_vec()) else {
         return Err(format!(
@@ -360,7 +380,9 @@ fn build(spec: OnnxSpec, bytes: &[u8]) -> Result<OnnxSegmenter, String> {
         ));
     };
     let output = read_output(&spec, &output_name, fact.datum_type, &out_shape)?;
-    let plan = typed.into_runnable().map_err(|e| e.to_string())?;
+    let plan = in_tract("planning it", || {
+        typed.into_runnable().map_err(|e| e.to_string())
+    })?;
     let seg = OnnxSegmenter {
         class_map: spec.class_map(),
         spec,
@@ -540,6 +562,20 @@ mod tests {
         // Without `normalise`: pixel / 255.
         let plain = spec(r#"{"input": {"width": 1, "height": 1}, "classes": ["bed"]}"#).unwrap();
         assert_eq!(plain.input_values(&[[51, 102, 255]]), vec![0.2, 0.4, 1.0]);
+    }
+
+    #[test]
+    fn a_panic_inside_tract_is_the_models_error() {
+        let e = in_tract("reading its graph", || -> Result<(), String> {
+            panic!("no entry found for key")
+        })
+        .err()
+        .unwrap();
+        assert_eq!(
+            e,
+            "the ONNX runtime (tract) failed on this model while reading its graph (it panicked)"
+        );
+        assert_eq!(in_tract("running it", || Ok(3)), Ok(3));
     }
 
     #[test]

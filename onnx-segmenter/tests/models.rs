@@ -221,3 +221,18 @@ fn broken_and_missing_files_name_themselves() {
     let e = load_err(&dir.path().join("none.onnx"));
     assert!(e.contains("none.onnx: cannot read"), "{e}");
 }
+
+#[test]
+fn fuzz_findings_are_errors() {
+    // A bit flip in an output's name: tract's graph parser panicked on it
+    // (`no entry found for key`); it is now refused before tract sees it,
+    // and tract's panics are this model's error in any case.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
+    let data = std::fs::read(dir.join("tract_panics_on_an_unknown_output")).unwrap();
+    let cut = data.iter().position(|&b| b == 0).unwrap();
+    let spec = onnx_segmenter::OnnxSpec::parse(&data[..cut]).unwrap();
+    let e = OnnxSegmenter::from_bytes(spec, &data[cut + 1..])
+        .err()
+        .unwrap();
+    assert!(e.contains("is made by no node of its graph"), "{e}");
+}
