@@ -827,6 +827,15 @@ fn the_report_has_the_papers_table_with_both_semantic_columns() {
     assert!(row["decisions"].as_array().is_some_and(|d| !d.is_empty()));
 }
 
+/// The semantic mode of each row of `out/results.json`, in order.
+fn semantic_modes(out: &Path) -> Vec<String> {
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    rows.iter()
+        .map(|r| r["semantic"].as_str().unwrap().to_string())
+        .collect()
+}
+
 /// A segmenter that knows one colour: the box room's bed is green.
 struct GreenIsBed([usize; 2]);
 
@@ -951,12 +960,7 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
             )),
         "{md}"
     );
-    let rows: Vec<serde_json::Value> =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
-    let modes: Vec<&str> = rows
-        .iter()
-        .map(|r| r["semantic"].as_str().unwrap())
-        .collect();
+    let modes = semantic_modes(&out);
     assert_eq!(modes, ["gt", "learned"]);
     // A JSON that contradicts the model: refused before any episode.
     std::fs::write(
@@ -1047,12 +1051,7 @@ fn a_trained_segmenter_is_the_learned_semantic_column() {
         md.contains("| segmenter | - | RGB 64 × 48 | --segmenter |"),
         "{md}"
     );
-    let rows: Vec<serde_json::Value> =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
-    let modes: Vec<&str> = rows
-        .iter()
-        .map(|r| r["semantic"].as_str().unwrap())
-        .collect();
+    let modes = semantic_modes(&out);
     assert_eq!(modes, ["gt", "gt", "learned", "learned"]);
     // The network's masks do not depend on the thread count.
     let out1 = dir.path().join("report1");
