@@ -17,6 +17,7 @@
 use serde::Deserialize;
 use sim::segment::Segmenter;
 use sim::sensors::nearest_source;
+use std::borrow::Cow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::Arc;
@@ -266,8 +267,8 @@ impl OnnxSegmenter {
                 channel_last,
             } => {
                 let t = outputs[0].cast_to::<f32>().map_err(|e| e.to_string())?;
-                let v = t.to_plain_array_view::<f32>().map_err(|e| e.to_string())?;
-                let v: Vec<f32> = v.iter().copied().collect();
+                let view = t.to_plain_array_view::<f32>().map_err(|e| e.to_string())?;
+                let v = row_major(&view);
                 let plane = width * height;
                 for j in 0..h {
                     let sj = nearest_source(j, height, h);
@@ -296,8 +297,8 @@ impl OnnxSegmenter {
             }
             Output::Ids { width, height } => {
                 let t = outputs[0].cast_to::<i64>().map_err(|e| e.to_string())?;
-                let v = t.to_plain_array_view::<i64>().map_err(|e| e.to_string())?;
-                let v: Vec<i64> = v.iter().copied().collect();
+                let view = t.to_plain_array_view::<i64>().map_err(|e| e.to_string())?;
+                let v = row_major(&view);
                 for j in 0..h {
                     let sj = nearest_source(j, height, h);
                     for i in 0..w {
@@ -316,6 +317,15 @@ impl OnnxSegmenter {
             }
         }
         Ok(classes)
+    }
+}
+
+/// An output's values in row-major order: borrowed (tract's outputs are
+/// contiguous), copied only if a view ever is not.
+fn row_major<'a, T: Copy>(view: &'a tract_ndarray::ArrayViewD<'a, T>) -> Cow<'a, [T]> {
+    match view.as_slice() {
+        Some(values) => Cow::Borrowed(values),
+        None => Cow::Owned(view.iter().copied().collect()),
     }
 }
 

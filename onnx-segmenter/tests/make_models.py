@@ -24,6 +24,12 @@ def save(model, path):
         f.write(model.SerializeToString())
 
 
+def write_json(path, value, **dump_args):
+    with open(path, "w") as f:
+        json.dump(value, f, **dump_args)
+        f.write("\n")
+
+
 def tensor(name, array):
     return numpy_helper.from_array(np.asarray(array, dtype=np.float32), name)
 
@@ -77,9 +83,7 @@ def main(out):
         "normalise": {"scale": 255.0, "mean": mean.tolist(), "std": std.tolist()},
         "classes": ["background", "bed", "chair"],
     }
-    with open(os.path.join(out, "tiny_nchw.json"), "w") as f:
-        json.dump(spec, f, indent=2)
-        f.write("\n")
+    write_json(os.path.join(out, "tiny_nchw.json"), spec, indent=2)
 
     # The test frame: seeded colours, one row pure green.
     frame = rng.randint(0, 256, (H, W, 3))
@@ -116,9 +120,7 @@ def main(out):
         "normalise": {"scale": 255.0, "mean": [0, 0, 0], "std": [1, 1, 1]},
         "classes": ["background", "bed"],
     }
-    with open(os.path.join(out, "green_bed_nhwc.json"), "w") as f:
-        json.dump(spec, f, indent=2)
-        f.write("\n")
+    write_json(os.path.join(out, "green_bed_nhwc.json"), spec, indent=2)
     f = frame / 255.0
     green_classes = (2 * f[..., 1] - f[..., 0] - f[..., 2] - 1.5 > 0).astype(int)
 
@@ -188,9 +190,7 @@ def main(out):
         "normalise": {"scale": 255.0, "mean": mean.tolist(), "std": std.tolist()},
         "classes": ["background", "bed", "chair", "sofa"],
     }
-    with open(os.path.join(out, "unet_like.json"), "w") as f:
-        json.dump(spec, f, indent=2)
-        f.write("\n")
+    write_json(os.path.join(out, "unet_like.json"), spec, indent=2)
     f64 = lambda a: a.astype(np.float64)
     c1 = conv2d(x, f64(u_w1), f64(u_b1), 1)
     n1 = (c1 - f64(bn_mean)[None, :, None, None]) / np.sqrt(
@@ -221,9 +221,7 @@ def main(out):
         "green_bed_nhwc": green_classes.reshape(-1).tolist(),
         "unet_like": unet_classes.reshape(-1).tolist(),
     }
-    with open(os.path.join(out, "expected.json"), "w") as f:
-        json.dump(expected, f)
-        f.write("\n")
+    write_json(os.path.join(out, "expected.json"), expected)
 
 
 if __name__ == "__main__":
