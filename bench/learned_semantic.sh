@@ -7,13 +7,18 @@
 # SEGMENTER (a `hlpo train segmenter` run trained on other buildings) and
 # the noisy model, evaluation seed(s) SEEDS; the shipped skills (models/).
 # Prints each seed's results.md; OUT/learned-SET-SEED holds the run.
-#   sh bench/learned_semantic.sh OUT SEGMENTER [SEEDS] [truth|reconstructed]
+# With CONFIDENCE, the segmenter's goal classes only at that softmax
+# probability or more (--segmenter-confidence; chosen on validation
+# buildings), the learned column only (the others do not read the
+# segmenter), into OUT/learned-SET-SEED-pCONFIDENCE.
+#   sh bench/learned_semantic.sh OUT SEGMENTER [SEEDS] [truth|reconstructed] [CONFIDENCE]
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 out=$1
 segmenter=$2
 seeds=${3:-0}
 set=${4:-truth}
+confidence=${5:-}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target}
 cargo build --release -q -p hlpo --bin hlpo --example table1_data
 bin=$CARGO_TARGET_DIR/release
@@ -28,9 +33,18 @@ case $set in
   *) echo "SET must be truth or reconstructed, not $set" >&2; exit 2 ;;
 esac
 for seed in $seeds; do
+  run=$out/learned-$set-$seed
+  extra=
+  modes=gt,learned,noisy
+  if [ -n "$confidence" ]; then
+    run=$run-p$confidence
+    extra="--segmenter-confidence $confidence"
+    modes=learned
+  fi
+  # shellcheck disable=SC2086
   "$bin/hlpo" eval --dataset "$ds" --split test --seed "$seed" \
     --agent hlpo-mapcrop,hlpo-map-rl-mapcrop,hlpo-map,hlpo-plan,planning \
-    --semantic gt,learned,noisy --segmenter "$segmenter" \
-    --room-stats "$out/test/room_stats.json" --out "$out/learned-$set-$seed"
-  cat "$out/learned-$set-$seed/results.md"
+    --semantic "$modes" --segmenter "$segmenter" $extra \
+    --room-stats "$out/test/room_stats.json" --out "$run"
+  cat "$run/results.md"
 done

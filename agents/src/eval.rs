@@ -20,6 +20,8 @@ pub enum EvalError {
     Prepare(#[from] sim::prepare::PrepareError),
     #[error(transparent)]
     Record(#[from] RecordError),
+    #[error("the depth network was trained at a {trained}° field of view, but this agent's depth camera has {camera}°: its depths would be read with the wrong geometry")]
+    DepthEstimatorFov { trained: f64, camera: f64 },
 }
 
 /// A fresh agent for one episode, from the run's seed and the episode's id.
@@ -46,6 +48,12 @@ pub fn run(
     let probe = make(base.seed, "");
     let mut config = base.clone();
     config.sensors = probe.sensors();
+    if let (Some(est), Some(d)) = (&config.depth_estimator, &config.sensors.depth) {
+        let (trained, camera) = (est.0.hfov_deg(), d.camera.hfov_deg);
+        if (trained - camera).abs() > 1e-9 {
+            return Err(EvalError::DepthEstimatorFov { trained, camera });
+        }
+    }
     // Cameras sit at the agent model's camera height (a URDF's, or 0.88).
     if let Some(t) = tasks.first() {
         let h = t.scene.agent.camera_height;

@@ -1,12 +1,13 @@
 //! A segmenter run's scores (per-class IoU, goal-mask precision/recall,
 //! detection) on the frames `hlpo train segmenter` renders from another
-//! dataset's episodes, as JSON.
+//! dataset's episodes, as JSON; with MIN_P, goal classes only at that
+//! softmax probability or more (`hlpo eval --segmenter-confidence`).
 //!
-//!   cargo run --release -p hlpo-rl --example segmenter_scores -- RUN DATASET SPLIT
+//!   cargo run --release -p hlpo-rl --example segmenter_scores -- RUN DATASET SPLIT [MIN_P]
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        eprintln!("usage: segmenter_scores RUN DATASET SPLIT");
+    if args.len() != 4 && args.len() != 5 {
+        eprintln!("usage: segmenter_scores RUN DATASET SPLIT [MIN_P]");
         std::process::exit(2);
     }
     let fail = |e: String| -> ! {
@@ -15,6 +16,11 @@ fn main() {
     };
     let seg = hlpo_rl::segmenter::LoadedSegmenter::load(std::path::Path::new(&args[1]))
         .unwrap_or_else(|e| fail(e));
+    let min_p: f32 = args
+        .get(4)
+        .map_or(Ok(0.0), |p| p.parse())
+        .unwrap_or_else(|e| fail(format!("MIN_P: {e}")));
+    let seg = seg.with_min_confidence(min_p).unwrap_or_else(|e| fail(e));
     let dataset = std::path::Path::new(&args[2]);
     let scenes = dataset
         .canonicalize()

@@ -4,6 +4,7 @@
 
 pub mod comm;
 pub mod curves;
+pub mod depth_net;
 pub mod flat;
 pub mod mapcrop;
 pub mod nets;

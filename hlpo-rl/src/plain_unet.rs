@@ -279,22 +279,83 @@ impl PlainUNet {
 
     /// The class of each pixel: the first of the largest logits.
     pub fn classes(&self, x: Planes) -> Vec<u8> {
-        let l = self.logits(x);
-        let px = l.h * l.w;
-        let mut best = vec![0u8; px];
-        let mut top = l.v[..px].to_vec();
-        for c in 1..l.c {
-            for ((b, t), &v) in best
-                .iter_mut()
-                .zip(top.iter_mut())
-                .zip(&l.v[c * px..(c + 1) * px])
-            {
-                if v > *t {
-                    *t = v;
-                    *b = c as u8;
-                }
+        first_max(&self.logits(x))
+    }
+
+    /// `classes`, but a pixel whose class is not background (0) and
+    /// whose softmax probability is below `min_p` is background: a goal
+    /// only where the network is that sure (`min_p` ≤ 0: `classes`).
+    pub fn confident_classes(&self, x: Planes, min_p: f32) -> Vec<u8> {
+        confident_first_max(&self.logits(x), min_p)
+    }
+}
+
+/// `first_max` of logits `l`, background (0) where the class is another
+/// and its softmax probability is below `min_p`.
+fn confident_first_max(l: &Planes, min_p: f32) -> Vec<u8> {
+    let mut best = first_max(l);
+    if min_p <= 0.0 {
+        return best;
+    }
+    let px = l.h * l.w;
+    for (k, b) in best.iter_mut().enumerate() {
+        if *b == 0 {
+            continue;
+        }
+        let top = l.v[*b as usize * px + k];
+        // p(top) = 1 / Σ_c exp(l_c − l_top), in f64 (no overflow: every
+        // exponent is ≤ 0).
+        let sum: f64 = (0..l.c)
+            .map(|c| ((l.v[c * px + k] - top) as f64).exp())
+            .sum();
+        if 1.0 / sum < min_p as f64 {
+            *b = 0;
+        }
+    }
+    best
+}
+
+/// Each pixel's first largest channel of `l`.
+fn first_max(l: &Planes) -> Vec<u8> {
+    let px = l.h * l.w;
+    let mut best = vec![0u8; px];
+    let mut top = l.v[..px].to_vec();
+    for c in 1..l.c {
+        for ((b, t), &v) in best
+            .iter_mut()
+            .zip(top.iter_mut())
+            .zip(&l.v[c * px..(c + 1) * px])
+        {
+            if v > *t {
+                *t = v;
+                *b = c as u8;
             }
         }
-        best
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_goal_class_below_the_confidence_is_background() {
+        // Three pixels, three classes (background first). Pixel 0:
+        // logits (0, ln 3, 0) → class 1 at p 3 / 5 = 0.6. Pixel 1:
+        // (0, 0, ln 9) → class 2 at 9 / 11 ≈ 0.818. Pixel 2: background
+        // wins (2, 0, 0) and stays whatever the threshold.
+        let (l3, l9) = (3.0f32.ln(), 9.0f32.ln());
+        let l = Planes {
+            c: 3,
+            h: 1,
+            w: 3,
+            v: vec![0.0, 0.0, 2.0, l3, 0.0, 0.0, 0.0, l9, 0.0],
+        };
+        assert_eq!(first_max(&l), vec![1, 2, 0]);
+        assert_eq!(confident_first_max(&l, 0.0), vec![1, 2, 0]);
+        assert_eq!(confident_first_max(&l, 0.59), vec![1, 2, 0]);
+        assert_eq!(confident_first_max(&l, 0.61), vec![0, 2, 0]);
+        assert_eq!(confident_first_max(&l, 0.82), vec![0, 0, 0]);
     }
 }

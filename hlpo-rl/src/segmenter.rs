@@ -26,7 +26,7 @@ use scene::rng::SplitMix64;
 use sim::env::{Action, Env, SimConfig};
 use sim::prepare::Task;
 use sim::segment::CLASSES;
-use sim::sensors::{CameraSpec, SensorSuite};
+use sim::sensors::{CameraSpec, DepthSpec, SensorSuite};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -153,6 +153,12 @@ impl SegmenterConfig {
     }
 
     pub fn init(&self, device: &Device) -> SegNet {
+        self.init_with_head(device, CLASSES)
+    }
+
+    /// The same U-Net with `outputs` channels out of its head (the depth
+    /// network's is one).
+    pub fn init_with_head(&self, device: &Device, outputs: usize) -> SegNet {
         let b = self.base_channels;
         let conv = |cin: usize, cout: usize, k: usize, stride: usize, bias: bool| {
             Conv2dConfig::new([cin, cout], [k, k])
@@ -175,7 +181,7 @@ impl SegmenterConfig {
             middle: level(4 * b, 4 * b, 1),
             dec2: level_k(6 * b, 2 * b, k, 1),
             dec1: level_k(3 * b, b, k, 1),
-            head: conv(b, CLASSES, 1, 1, true),
+            head: conv(b, outputs, 1, 1, true),
         }
     }
 }
@@ -215,7 +221,8 @@ fn up2(x: Tensor<4>) -> Tensor<4> {
 }
 
 impl SegNet {
-    /// `[n, 3, h, w]` normalised RGB → `[n, CLASSES, h, w]` logits.
+    /// `[n, 3, h, w]` normalised RGB → `[n, outputs, h, w]` (the
+    /// segmenter's logits of its `CLASSES`).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let e1 = self.enc1.forward(x);
         let e2 = self.enc2.forward(e1.clone());
@@ -227,13 +234,16 @@ impl SegNet {
     }
 }
 
-/// Labelled frames: RGB bytes and a class per pixel, frame-major.
+/// Labelled frames: RGB bytes, a class and a depth per pixel, frame-major.
 #[derive(Clone, Debug, Default)]
 pub struct FrameSet {
     pub width: usize,
     pub height: usize,
     pub rgb: Vec<[u8; 3]>,
     pub labels: Vec<u8>,
+    /// Planar depth in metres (the depth camera's, unclipped); 0 where
+    /// the ray hits nothing.
+    pub depth: Vec<f32>,
     /// Per frame: its episode's goal class (`None` outside the 21).
     pub goals: Vec<Option<u8>>,
 }
@@ -245,13 +255,14 @@ impl FrameSet {
     pub fn is_empty(&self) -> bool {
         self.goals.is_empty()
     }
-    fn pixels(&self) -> usize {
+    pub(crate) fn pixels(&self) -> usize {
         self.width * self.height
     }
 }
 
 /// Frames along the oracle's path of every task (in task order; each
-/// episode's own frames in step order), labelled by the semantic camera.
+/// episode's own frames in step order), labelled by the semantic camera
+/// and the depth camera (both share the RGB camera's rays).
 pub fn render_frames(tasks: &[Task], cfg: &SegmenterConfig) -> FrameSet {
     use rayon::prelude::*;
     let per_task: Vec<FrameSet> = tasks.par_iter().map(|t| episode_frames(t, cfg)).collect();
@@ -263,6 +274,7 @@ pub fn render_frames(tasks: &[Task], cfg: &SegmenterConfig) -> FrameSet {
     for f in per_task {
         all.rgb.extend(f.rgb);
         all.labels.extend(f.labels);
+        all.depth.extend(f.depth);
         all.goals.extend(f.goals);
     }
     all
@@ -272,7 +284,12 @@ fn episode_frames(t: &Task, cfg: &SegmenterConfig) -> FrameSet {
     let camera = cfg.camera(t.scene.agent.camera_height);
     let config = Arc::new(SimConfig {
         sensors: SensorSuite {
-            depth: None,
+            depth: Some(DepthSpec {
+                camera: camera.clone(),
+                min_depth: 0.0,
+                max_depth: f64::INFINITY,
+                normalize: false,
+            }),
             rgb: Some(camera.clone()),
             semantic: Some(camera),
         },
@@ -299,7 +316,7 @@ fn episode_frames(t: &Task, cfg: &SegmenterConfig) -> FrameSet {
         let last = env.done;
         if env.steps % cfg.frame_every == 0 || last {
             let obs = env.observe();
-            let (Some(rgb), Some(sem)) = (obs.rgb, obs.semantic) else {
+            let (Some(rgb), Some(sem), Some(depth)) = (obs.rgb, obs.semantic, obs.depth) else {
                 break;
             };
             out.labels.extend(sem.iter().map(|&id| {
@@ -310,6 +327,7 @@ fn episode_frames(t: &Task, cfg: &SegmenterConfig) -> FrameSet {
                     .unwrap_or(0)
             }));
             out.rgb.extend(rgb);
+            out.depth.extend(depth);
             out.goals.push(goal);
             if out.len() >= cfg.frames_per_episode {
                 break;
@@ -341,7 +359,7 @@ fn unit_planes(rgb: &[[u8; 3]], bright: f32, gain: [f32; 3]) -> Vec<f32> {
 }
 
 /// A frame as the network reads it: `[3, h, w]` in [−0.5, 0.5].
-fn normalised(rgb: &[[u8; 3]], w: usize, h: usize) -> Planes {
+pub(crate) fn normalised(rgb: &[[u8; 3]], w: usize, h: usize) -> Planes {
     let mut v = unit_planes(rgb, 1.0, [1.0; 3]);
     for x in v.iter_mut() {
         *x -= 0.5;
@@ -350,7 +368,13 @@ fn normalised(rgb: &[[u8; 3]], w: usize, h: usize) -> Planes {
 }
 
 /// `normalised` with the augmentation drawn from `rng`.
-fn augmented(rgb: &[[u8; 3]], w: usize, h: usize, a: &Augment, rng: &mut SplitMix64) -> Vec<f32> {
+pub(crate) fn augmented(
+    rgb: &[[u8; 3]],
+    w: usize,
+    h: usize,
+    a: &Augment,
+    rng: &mut SplitMix64,
+) -> Vec<f32> {
     let n = w * h;
     let uniform = |rng: &mut SplitMix64, r: f32| 1.0 + r * (2.0 * rng.f64() as f32 - 1.0);
     let bright = uniform(rng, a.brightness);
@@ -495,13 +519,14 @@ pub fn score(frames: &FrameSet, predicted: &[u8]) -> Scores {
 }
 
 /// The class of every pixel of `rgb` (frames of `w × h`), frame by frame
-/// through the plain forward pass evaluation runs.
-fn classify_frames(net: &PlainUNet, rgb: &[[u8; 3]], w: usize, h: usize) -> Vec<u8> {
+/// through the plain forward pass evaluation runs (goal classes below
+/// `min_p`: background).
+fn classify_frames(net: &PlainUNet, rgb: &[[u8; 3]], w: usize, h: usize, min_p: f32) -> Vec<u8> {
     use rayon::prelude::*;
     let px = w * h;
     let per_frame: Vec<Vec<u8>> = rgb
         .par_chunks(px)
-        .map(|f| net.classes(normalised(f, w, h)))
+        .map(|f| net.confident_classes(normalised(f, w, h), min_p))
         .collect();
     per_frame.concat()
 }
@@ -611,6 +636,95 @@ pub fn train(
     progress: &mut dyn FnMut(&EpochRow),
 ) -> Result<Vec<EpochRow>, String> {
     cfg.check()?;
+    check_run_inputs(train, held_out, out)?;
+    let px = cfg.width * cfg.height;
+    let weights = class_weights(&train.labels);
+    let mut rows = Vec::new();
+    let model = fit(
+        cfg,
+        CLASSES,
+        train,
+        device,
+        &mut |net_out, batch, ad| {
+            let rows_n = batch.len() * px;
+            let mut labels = Vec::with_capacity(rows_n);
+            let mut pixel_weights = Vec::with_capacity(rows_n);
+            for &f in batch {
+                for &l in &train.labels[f * px..(f + 1) * px] {
+                    labels.push(l as i64);
+                    pixel_weights.push(weights[l as usize]);
+                }
+            }
+            let weight_sum: f32 = pixel_weights.iter().sum();
+            let logits = net_out.permute([0, 2, 3, 1]).reshape([rows_n, CLASSES]);
+            let target = Tensor::<2, Int>::from_data(TensorData::new(labels, [rows_n, 1]), ad);
+            let pw = Tensor::<1>::from_data(TensorData::new(pixel_weights, [rows_n]), ad);
+            let nll = log_softmax(logits, 1)
+                .gather(1, target)
+                .reshape([rows_n])
+                .neg();
+            (nll * pw).sum().div_scalar(weight_sum.max(1e-6))
+        },
+        &mut |epoch, frames_seen, loss, model| {
+            let predicted =
+                classify_frames(&model.plain(), &held_out.rgb, cfg.width, cfg.height, 0.0);
+            let row = EpochRow {
+                epoch,
+                frames_seen,
+                loss,
+                held_out: score(held_out, &predicted),
+            };
+            progress(&row);
+            rows.push(row);
+        },
+    );
+    let run = SegmenterRun {
+        segmenter: cfg.clone(),
+        train_frames: train.len(),
+        held_out_frames: held_out.len(),
+        class_weights: weights,
+        classes: scene::vocab::OBJECTNAV_CATEGORIES
+            .iter()
+            .map(|(c, _)| c.to_string())
+            .collect(),
+    };
+    let series = [
+        (
+            "TRAINING LOSS",
+            rows.iter().map(|r| r.loss).collect(),
+            [200, 40, 40],
+        ),
+        (
+            "HELD-OUT MEAN IOU",
+            rows.iter().map(|r| r.held_out.mean_iou).collect(),
+            [40, 90, 200],
+        ),
+        (
+            "HELD-OUT GOAL RECALL",
+            rows.iter().map(|r| r.held_out.goal_recall).collect(),
+            [40, 150, 60],
+        ),
+    ];
+    let frames_seen: Vec<u64> = rows.iter().map(|r| r.frames_seen).collect();
+    write_run_folder(
+        out,
+        &pretty(&run),
+        &rows,
+        rows.last().map(|r| &r.held_out),
+        &frames_seen,
+        &series,
+        &model,
+    )?;
+    Ok(rows)
+}
+
+/// What every trainer here refuses before it starts: no frames, or an
+/// `out` that already holds a run.
+pub(crate) fn check_run_inputs(
+    train: &FrameSet,
+    held_out: &FrameSet,
+    out: &Path,
+) -> Result<(), String> {
     if train.is_empty() || held_out.is_empty() {
         return Err(format!(
             "no frames to {} on (training {}, held-out {}): the datasets' episodes gave none",
@@ -625,15 +739,30 @@ pub fn train(
             out.display()
         ));
     }
+    Ok(())
+}
+
+/// The U-Net of `cfg` with `outputs` head channels, trained on `train`'s
+/// augmented frames: `cfg.epochs` passes in a keyed order, `cfg.batch`
+/// frames a step, AdamW at a rate falling linearly to 0, the gradient's
+/// norm clipped. `batch_loss` turns the network's `[n, outputs, h, w]`
+/// output on a batch (the frames' indices) into the loss; `epoch_done`
+/// gets (epoch, frames seen, mean loss, the network) after every pass.
+pub(crate) fn fit(
+    cfg: &SegmenterConfig,
+    outputs: usize,
+    train: &FrameSet,
+    device: &Device,
+    batch_loss: &mut dyn FnMut(Tensor<4>, &[usize], &Device) -> Tensor<1>,
+    epoch_done: &mut dyn FnMut(usize, u64, f64, &SegNet),
+) -> SegNet {
     let (w, h, px) = (cfg.width, cfg.height, cfg.width * cfg.height);
-    let weights = class_weights(&train.labels);
     let ad = device.clone().autodiff();
-    let mut model = crate::train::seeded_init(&ad, cfg.seed, || cfg.init(&ad));
+    let mut model = crate::train::seeded_init(&ad, cfg.seed, || cfg.init_with_head(&ad, outputs));
     let mut params = flat::params(&model);
     let mut opt = AdamW::new(params.len(), 1e-8, cfg.weight_decay);
     let batches_per_epoch = train.len().div_ceil(cfg.batch);
     let total = (batches_per_epoch * cfg.epochs).max(1);
-    let mut rows = Vec::new();
     let mut seen = 0u64;
     let mut done = 0usize;
     for epoch in 1..=cfg.epochs {
@@ -642,8 +771,6 @@ pub fn train(
         let mut loss_sum = 0.0f64;
         for batch in order.chunks(cfg.batch) {
             let mut input = Vec::with_capacity(batch.len() * 3 * px);
-            let mut labels = Vec::with_capacity(batch.len() * px);
-            let mut pixel_weights = Vec::with_capacity(batch.len() * px);
             for &f in batch {
                 let mut frng = SplitMix64::keyed(cfg.seed, &format!("augment-{epoch}-{f}"));
                 input.extend(augmented(
@@ -653,27 +780,11 @@ pub fn train(
                     &cfg.augment,
                     &mut frng,
                 ));
-                for &l in &train.labels[f * px..(f + 1) * px] {
-                    labels.push(l as i64);
-                    pixel_weights.push(weights[l as usize]);
-                }
             }
-            let rows_n = batch.len() * px;
-            let weight_sum: f32 = pixel_weights.iter().sum();
             // burn-autodiff's graph registry (see `train::autodiff_lock`).
             let _guard = crate::train::autodiff_lock();
             let x = Tensor::from_data(TensorData::new(input, [batch.len(), 3, h, w]), &ad);
-            let logits = model
-                .forward(x)
-                .permute([0, 2, 3, 1])
-                .reshape([rows_n, CLASSES]);
-            let target = Tensor::<2, Int>::from_data(TensorData::new(labels, [rows_n, 1]), &ad);
-            let pw = Tensor::<1>::from_data(TensorData::new(pixel_weights, [rows_n]), &ad);
-            let nll = log_softmax(logits, 1)
-                .gather(1, target)
-                .reshape([rows_n])
-                .neg();
-            let loss = (nll * pw).sum().div_scalar(weight_sum.max(1e-6));
+            let loss = batch_loss(model.forward(x), batch, &ad);
             let value = flat::floats(loss.clone().into_data())[0] as f64;
             let grads = loss.backward();
             let mut g = flat::grads(&model, &grads);
@@ -685,33 +796,31 @@ pub fn train(
             seen += batch.len() as u64;
             loss_sum += value;
         }
-        let predicted = classify_frames(&model.valid().plain(), &held_out.rgb, w, h);
-        let row = EpochRow {
+        epoch_done(
             epoch,
-            frames_seen: seen,
-            loss: loss_sum / batches_per_epoch as f64,
-            held_out: score(held_out, &predicted),
-        };
-        progress(&row);
-        rows.push(row);
+            seen,
+            loss_sum / batches_per_epoch as f64,
+            &model.valid(),
+        );
     }
-    write_run(cfg, train, held_out, &weights, &model.valid(), &rows, out)?;
-    Ok(rows)
+    model.valid()
 }
 
-fn file_err(p: &Path, e: impl std::fmt::Display) -> String {
+pub(crate) fn file_err(p: &Path, e: impl std::fmt::Display) -> String {
     format!("{}: {e}", p.display())
 }
 
-/// The run folder, written beside it and renamed into place.
-fn write_run(
-    cfg: &SegmenterConfig,
-    train: &FrameSet,
-    held_out: &FrameSet,
-    weights: &[f32],
-    model: &SegNet,
-    rows: &[EpochRow],
+/// A run folder (`config.json`, `metrics.jsonl` of `rows`, `scores.json`
+/// of the last held-out scores, `curves.png` of `series` against frames
+/// seen, `model.bpk`), written beside `out` and renamed into place.
+pub(crate) fn write_run_folder<R: serde::Serialize, S: serde::Serialize>(
     out: &Path,
+    config_json: &str,
+    rows: &[R],
+    last_scores: Option<&S>,
+    frames_seen: &[u64],
+    series: &[(&str, Vec<f64>, [u8; 3])],
+    model: &SegNet,
 ) -> Result<(), String> {
     let name = out
         .file_name()
@@ -720,31 +829,22 @@ fn write_run(
     let tmp = out.with_file_name(format!(".{name}.tmp"));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|e| file_err(&tmp, e))?;
-    let run = SegmenterRun {
-        segmenter: cfg.clone(),
-        train_frames: train.len(),
-        held_out_frames: held_out.len(),
-        class_weights: weights.to_vec(),
-        classes: scene::vocab::OBJECTNAV_CATEGORIES
-            .iter()
-            .map(|(c, _)| c.to_string())
-            .collect(),
-    };
     let write = |name: &str, bytes: &[u8]| {
         let p = tmp.join(name);
         std::fs::write(&p, bytes).map_err(|e| file_err(&p, e))
     };
-    write("config.json", pretty(&run).as_bytes())?;
+    write("config.json", config_json.as_bytes())?;
     let mut lines = String::new();
     for r in rows {
         lines += &serde_json::to_string(r).map_err(|e| e.to_string())?;
         lines.push('\n');
     }
     write("metrics.jsonl", lines.as_bytes())?;
-    if let Some(last) = rows.last() {
-        write("scores.json", pretty(&last.held_out).as_bytes())?;
+    if let Some(last) = last_scores {
+        write("scores.json", pretty(last).as_bytes())?;
     }
-    write("curves.png", &scene::draw::png_bytes(&curves(rows)))?;
+    let curves = crate::curves::render_series(frames_seen, "TRAINING FRAMES", series);
+    write("curves.png", &scene::draw::png_bytes(&curves))?;
     model
         .clone()
         .save_file(tmp.join("model.bpk"))
@@ -756,40 +856,17 @@ fn write_run(
 }
 
 /// Pretty JSON ending in a newline.
-fn pretty<T: serde::Serialize>(v: &T) -> String {
+pub(crate) fn pretty<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data") + "\n"
-}
-
-/// Loss and held-out mean IoU / goal-mask recall against frames seen.
-fn curves(rows: &[EpochRow]) -> image::RgbImage {
-    let x: Vec<u64> = rows.iter().map(|r| r.frames_seen).collect();
-    crate::curves::render_series(
-        &x,
-        "TRAINING FRAMES",
-        &[
-            (
-                "TRAINING LOSS",
-                rows.iter().map(|r| r.loss).collect(),
-                [200, 40, 40],
-            ),
-            (
-                "HELD-OUT MEAN IOU",
-                rows.iter().map(|r| r.held_out.mean_iou).collect(),
-                [40, 90, 200],
-            ),
-            (
-                "HELD-OUT GOAL RECALL",
-                rows.iter().map(|r| r.held_out.goal_recall).collect(),
-                [40, 150, 60],
-            ),
-        ],
-    )
 }
 
 /// A trained segmenter at evaluation (the plain forward pass).
 pub struct LoadedSegmenter {
     pub run: SegmenterRun,
     net: PlainUNet,
+    /// A pixel is a goal category only at this softmax probability or
+    /// more (0: the arg max, as trained and scored).
+    pub min_confidence: f32,
 }
 
 impl LoadedSegmenter {
@@ -809,12 +886,29 @@ impl LoadedSegmenter {
         Ok(LoadedSegmenter {
             run: cfg,
             net: model.plain(),
+            min_confidence: 0.0,
         })
+    }
+
+    /// Goal categories only where the network's probability is at least
+    /// `p` (in [0, 1); 0 is the arg max).
+    pub fn with_min_confidence(mut self, p: f32) -> Result<LoadedSegmenter, String> {
+        if !(0.0..1.0).contains(&p) {
+            return Err(format!("segmenter confidence {p}: a probability in [0, 1)"));
+        }
+        self.min_confidence = p;
+        Ok(self)
     }
 
     /// Classes of `frames`' pixels (frames of the segmenter's size).
     pub fn classify_all(&self, frames: &FrameSet) -> Vec<u8> {
-        classify_frames(&self.net, &frames.rgb, frames.width, frames.height)
+        classify_frames(
+            &self.net,
+            &frames.rgb,
+            frames.width,
+            frames.height,
+            self.min_confidence,
+        )
     }
 }
 
@@ -824,7 +918,8 @@ impl sim::segment::Segmenter for LoadedSegmenter {
     }
     fn classify(&self, rgb: &[[u8; 3]]) -> Vec<u8> {
         let [w, h] = self.input_size();
-        self.net.classes(normalised(rgb, w, h))
+        self.net
+            .confident_classes(normalised(rgb, w, h), self.min_confidence)
     }
 }
 
@@ -840,6 +935,7 @@ mod tests {
             rgb,
             labels,
             goals,
+            ..Default::default()
         }
     }
 

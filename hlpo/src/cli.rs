@@ -29,8 +29,9 @@ enum Command {
     /// Run agents on a dataset split and report habitat-lab's measures.
     Eval(EvalArgs),
     /// Train a skill (pointnav, explore, reacher) or the E2E baseline
-    /// (e2e) with PPO / DD-PPO, or the RGB segmenter (segmenter) of the
-    /// learned semantic column.
+    /// (e2e) with PPO / DD-PPO, or a network of the data-preparation
+    /// module: the RGB segmenter (segmenter) of the learned semantic
+    /// column, depth from RGB (depth).
     Train(TrainArgs),
     /// The whole chain, scans to evaluated agents and a report folder, by
     /// running each stage's tool (the embedded sample unless --scans).
@@ -104,10 +105,14 @@ enum SkillArg {
     /// supervised by the semantic camera along the oracle's paths;
     /// scored on --held-out.
     Segmenter,
+    /// Depth from RGB (`--depth learned`, for RGB-only robots),
+    /// supervised by the depth camera on the segmenter's frames; scored
+    /// on --held-out.
+    Depth,
 }
 
 impl SkillArg {
-    /// The RL skill (`None`: the segmenter).
+    /// The RL skill (`None`: the segmenter or the depth network).
     fn skill(self) -> Option<hlpo_rl::presets::Skill> {
         use hlpo_rl::presets::Skill;
         match self {
@@ -115,7 +120,7 @@ impl SkillArg {
             SkillArg::Explore => Some(Skill::Explore),
             SkillArg::Reacher => Some(Skill::Reacher),
             SkillArg::E2e => Some(Skill::E2e),
-            SkillArg::Segmenter => None,
+            SkillArg::Segmenter | SkillArg::Depth => None,
         }
     }
 }
@@ -177,6 +182,14 @@ impl SemanticArg {
             SemanticArg::Learned => "learned",
         }
     }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum DepthArg {
+    /// The depth camera's.
+    Gt,
+    /// A trained network's, from the RGB frame (--depth-net).
+    Learned,
 }
 
 #[derive(clap::Args)]
@@ -318,6 +331,19 @@ struct EvalArgs {
     /// beside it: input size and layout, normalisation, class names).
     #[arg(long)]
     segmenter: Option<PathBuf>,
+    /// With a `hlpo train segmenter` run: a pixel is a goal category only
+    /// where the network's softmax probability is at least this (default
+    /// 0: its arg max), trading the mask's recall for its precision.
+    #[arg(long)]
+    segmenter_confidence: Option<f32>,
+    /// Where every agent's depth comes from: the depth camera (gt), or a
+    /// network reading the RGB frame (learned, --depth-net), as for a
+    /// robot with an RGB camera only.
+    #[arg(long, value_enum, default_value_t = DepthArg::Gt)]
+    depth: DepthArg,
+    /// The network of `--depth learned`: a `hlpo train depth` run folder.
+    #[arg(long)]
+    depth_net: Option<PathBuf>,
     /// The object-to-room statistic (`roomstats`) HLPO's global policy
     /// ranks landmarks with.
     #[arg(long)]
@@ -444,11 +470,11 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
 fn train_cmd(a: TrainArgs) -> Result<()> {
     use hlpo_rl::{comm, presets, tasks, train};
     let Some(skill) = a.skill.skill() else {
-        return train_segmenter_cmd(a);
+        return train_frames_cmd(a);
     };
     if !a.held_out.is_empty() || a.epochs.is_some() || a.decoder_kernel.is_some() {
         bail!(
-            "--held-out, --epochs and --decoder-kernel are the segmenter's (hlpo train segmenter)"
+            "--held-out, --epochs and --decoder-kernel are the segmenter's and the depth network's (hlpo train segmenter|depth)"
         );
     }
     let steps = a.steps.unwrap_or(100_000);
@@ -586,16 +612,24 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// `hlpo train segmenter`: frames along the oracle's paths of the
-/// training and held-out datasets, then the segmenter's run.
-fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
-    use hlpo_rl::{comm, segmenter, train};
+/// `hlpo train segmenter|depth`: frames along the oracle's paths of the
+/// training and held-out datasets, then the network's run.
+fn train_frames_cmd(a: TrainArgs) -> Result<()> {
+    use hlpo_rl::{comm, depth_net, segmenter, train};
+    let what = match a.skill {
+        SkillArg::Depth => "depth network",
+        _ => "segmenter",
+    };
+    let command = match a.skill {
+        SkillArg::Depth => "hlpo train depth",
+        _ => "hlpo train segmenter",
+    };
     // N copies under mpirun would train into one folder at once.
     if comm::from_launcher()
         .map_err(|e| anyhow::anyhow!(e))?
         .is_some()
     {
-        bail!("the segmenter trains in one process: run hlpo train segmenter without mpirun");
+        bail!("the {what} trains in one process: run {command} without mpirun");
     }
     let refused = [
         ("--preset", a.preset.is_some()),
@@ -608,13 +642,13 @@ fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
         ("--teacher-steps", a.teacher_steps.is_some()),
     ];
     if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
-        bail!("{flag} is for the RL skills; the segmenter trains for --epochs in one process");
+        bail!("{flag} is for the RL skills; the {what} trains for --epochs in one process");
     }
     if a.held_out.is_empty() {
-        bail!("hlpo train segmenter needs --held-out DATASET (buildings it does not train on) to score it");
+        bail!("{command} needs --held-out DATASET (buildings it does not train on) to score it");
     }
     if a.scenes.is_some() {
-        bail!("--scenes: the segmenter's datasets find their scenes beside them");
+        bail!("--scenes: the {what}'s datasets find their scenes beside them");
     }
     let device = train::device(a.device.kind()).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
@@ -628,7 +662,11 @@ fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
         seed: a.seed,
         ..Default::default()
     };
-    cfg.check().map_err(|e| anyhow::anyhow!(e))?;
+    let depth_cfg = depth_net::DepthConfig {
+        network: cfg.clone(),
+        ..Default::default()
+    };
+    depth_cfg.check().map_err(|e| anyhow::anyhow!(e))?;
     let frames = |datasets: &[PathBuf], split: &str| -> Result<segmenter::FrameSet> {
         let dirs = scenes_dirs_for(datasets, &None)?;
         let tasks = train::dataset_tasks(&pairs(datasets, &dirs), split, &agent_model)
@@ -639,25 +677,38 @@ fn train_segmenter_cmd(a: TrainArgs) -> Result<()> {
     let training = frames(&a.dataset, &a.split)?;
     let held_out = frames(&a.held_out, &a.held_out_split)?;
     eprintln!(
-        "segmenter: {} training frames, {} held-out frames ({} × {}) in {:.0} s",
+        "{what}: {} training frames, {} held-out frames ({} × {}) in {:.0} s",
         training.len(),
         held_out.len(),
         cfg.width,
         cfg.height,
         t0.elapsed().as_secs_f64()
     );
-    let rows = segmenter::train(&cfg, &training, &held_out, &device, &a.out, &mut |r| {
-        eprintln!(
-            "epoch {}: loss {:.4}, held-out mean IoU {:.3}, goal precision {:.3} recall {:.3}, detection {:.3}/{:.3} ({:.0} s)",
-            r.epoch, r.loss, r.held_out.mean_iou, r.held_out.goal_precision, r.held_out.goal_recall,
-            r.held_out.detection_recall, r.held_out.detection_precision, t0.elapsed().as_secs_f64()
-        );
-    })
-    .map_err(|e| anyhow::anyhow!(e))?;
-    if a.json {
-        println!("{}", serde_json::to_string(&rows.last())?);
+    let last = if let SkillArg::Depth = a.skill {
+        let rows = depth_net::train(&depth_cfg, &training, &held_out, &device, &a.out, &mut |r| {
+            eprintln!(
+                "epoch {}: loss {:.4}, held-out abs-rel {:.3}, RMSE {:.3} m, δ<1.25 {:.3} ({:.0} s)",
+                r.epoch, r.loss, r.held_out.abs_rel, r.held_out.rmse, r.held_out.delta1,
+                t0.elapsed().as_secs_f64()
+            );
+        })
+        .map_err(|e| anyhow::anyhow!(e))?;
+        serde_json::to_string(&rows.last())?
     } else {
-        eprintln!("segmenter → {}", a.out.display());
+        let rows = segmenter::train(&cfg, &training, &held_out, &device, &a.out, &mut |r| {
+            eprintln!(
+                "epoch {}: loss {:.4}, held-out mean IoU {:.3}, goal precision {:.3} recall {:.3}, detection {:.3}/{:.3} ({:.0} s)",
+                r.epoch, r.loss, r.held_out.mean_iou, r.held_out.goal_precision, r.held_out.goal_recall,
+                r.held_out.detection_recall, r.held_out.detection_precision, t0.elapsed().as_secs_f64()
+            );
+        })
+        .map_err(|e| anyhow::anyhow!(e))?;
+        serde_json::to_string(&rows.last())?
+    };
+    if a.json {
+        println!("{last}");
+    } else {
+        eprintln!("{what} → {}", a.out.display());
     }
     Ok(())
 }
@@ -731,6 +782,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         modes.contains(&SemanticArg::Learned),
     ) {
         (Some(path), true) if sim::segment::is_onnx_model(path) => {
+            if a.segmenter_confidence.is_some() {
+                bail!("--segmenter-confidence is for a `hlpo train segmenter` run: an ONNX model's scores are not known to be logits");
+            }
             let seg = onnx_segmenter::OnnxSegmenter::load(path)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
             // Its JSON decides the classes as much as the weights do.
@@ -747,12 +801,18 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             Some((std::sync::Arc::new(seg), inputs, path.clone()))
         }
         (Some(run), true) => {
-            let seg = hlpo_rl::segmenter::LoadedSegmenter::load(run)
+            let mut seg = hlpo_rl::segmenter::LoadedSegmenter::load(run)
                 .map_err(|e| anyhow::anyhow!("--segmenter: {e}"))?;
-            let inputs = format!(
+            let mut inputs = format!(
                 "RGB {} × {}",
                 seg.run.segmenter.width, seg.run.segmenter.height
             );
+            if let Some(p) = a.segmenter_confidence {
+                seg = seg
+                    .with_min_confidence(p)
+                    .map_err(|e| anyhow::anyhow!("--segmenter-confidence: {e}"))?;
+                inputs += &format!(", goal classes at p ≥ {p}");
+            }
             Some((std::sync::Arc::new(seg), inputs, run.join("model.bpk")))
         }
         (None, true) => {
@@ -760,6 +820,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         }
         (Some(_), false) => {
             bail!("--segmenter without --semantic learned: nothing would read it")
+        }
+        (None, false) if a.segmenter_confidence.is_some() => {
+            bail!("--segmenter-confidence without --semantic learned --segmenter RUN: nothing would read it")
         }
         (None, false) => None,
     };
@@ -779,6 +842,36 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             Some(sim::segment::SegmenterHandle(seg))
         }
         None => None,
+    };
+    let depth_estimator = match (a.depth, &a.depth_net) {
+        (DepthArg::Learned, Some(run)) => {
+            let net = hlpo_rl::depth_net::LoadedDepthNet::load(run)
+                .map_err(|e| anyhow::anyhow!("--depth-net: {e}"))?;
+            let model = run.join("model.bpk");
+            let bytes = std::fs::read(&model)
+                .with_context(|| format!("{}: cannot read", model.display()))?;
+            let d = &net.run.depth;
+            weights.insert(
+                "depth".to_string(),
+                (
+                    "-".to_string(),
+                    format!(
+                        "RGB {} × {} → depth {}–{} m",
+                        d.network.width, d.network.height, d.min_depth, d.max_depth
+                    ),
+                    "--depth-net".to_string(),
+                    scene::checksums::sha256_hex(&bytes),
+                ),
+            );
+            Some(sim::segment::DepthEstimatorHandle(std::sync::Arc::new(net)))
+        }
+        (DepthArg::Learned, None) => {
+            bail!("--depth learned needs --depth-net RUN (a `hlpo train depth` run folder)")
+        }
+        (DepthArg::Gt, Some(_)) => {
+            bail!("--depth-net without --depth learned: nothing would read it")
+        }
+        (DepthArg::Gt, None) => None,
     };
     let models = a
         .models
@@ -866,6 +959,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         max_steps: a.max_steps,
         tilt: a.tilt,
         seed: a.seed,
+        depth_estimator,
         ..Default::default()
     };
     let ds = sim::dataset::Dataset::read(&a.dataset, &a.split)?;
@@ -938,6 +1032,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         scene::output::write_json(&out.join("summary.json"), &rows)?;
         scene::output::write_json(&out.join("results.json"), &rows)?;
         let mut md = eval::results_markdown(&summaries);
+        if a.depth == DepthArg::Learned {
+            md += "\nDepth: estimated from the RGB frame by the depth network of --depth-net (every agent, every column), not the depth camera's.\n";
+        }
         if !weights.is_empty() {
             md += "\n## Trained weights\n\n| policy | preset | inputs | from | weights SHA-256 |\n|---|---|---|---|---|\n";
             for (skill, (preset, inputs, from, sha)) in &weights {

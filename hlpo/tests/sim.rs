@@ -904,6 +904,99 @@ fn a_segmenter_gives_the_goal_mask_from_the_rgb_frame() {
     assert!(wall.observe().goal_mask.unwrap().iter().all(|&m| !m));
 }
 
+/// A depth "network" that reads depth off the box room's colours: the
+/// wall (128, 64, 255) at 2 m, the green bed at 1 m, anything else 9 m.
+struct DepthFromColour([usize; 2]);
+
+impl sim::segment::DepthEstimator for DepthFromColour {
+    fn input_size(&self) -> [usize; 2] {
+        self.0
+    }
+    fn hfov_deg(&self) -> f64 {
+        60.0
+    }
+    fn estimate(&self, rgb: &[[u8; 3]]) -> Vec<f32> {
+        assert_eq!(rgb.len(), self.0[0] * self.0[1], "a frame of its size");
+        rgb.iter()
+            .map(|&c| match c {
+                [128, 64, 255] => 2.0,
+                [0, 255, 0] => 1.0,
+                _ => 9.0,
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn a_depth_estimator_gives_the_depth_frame_from_the_rgb_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = box_room_camera(64, 48);
+    let sensors = SensorSuite {
+        depth: Some(DepthSpec {
+            camera,
+            min_depth: 0.5,
+            max_depth: 5.0,
+            normalize: true,
+        }),
+        rgb: None,
+        semantic: None,
+    };
+    let gt = SimConfig {
+        sensors,
+        ..Default::default()
+    };
+    let with = |size: [usize; 2]| SimConfig {
+        depth_estimator: Some(sim::segment::DepthEstimatorHandle(Arc::new(
+            DepthFromColour(size),
+        ))),
+        ..gt.clone()
+    };
+    let depth_at = |config: SimConfig, position: [f64; 3], yaw: f64| {
+        room_env(dir.path(), position, yaw, config)
+            .observe()
+            .depth
+            .unwrap()
+    };
+    // 2 m from the wall, facing it: the estimate is the camera's (2 m,
+    // (2 − 0.5) / 4.5 normalised) on every pixel, at any input size.
+    let camera = depth_at(gt.clone(), [2.0, 0.0, 2.0], FRAC_PI_2);
+    for size in [[64, 48], [16, 12]] {
+        let est = depth_at(with(size), [2.0, 0.0, 2.0], FRAC_PI_2);
+        assert_eq!(est.len(), 64 * 48);
+        for (a, b) in est.iter().zip(&camera) {
+            assert!((a - 1.5 / 4.5).abs() < 1e-6 && (b - 1.5 / 4.5).abs() < 1e-4);
+        }
+    }
+    // Facing the bed: its pixels read 1 m ((1 − 0.5) / 4.5), the floor's
+    // 9 m clipped to 5 (1.0), exactly where the RGB frame shows them.
+    let est = depth_at(with([64, 48]), [7.5, 0.0, 2.0], -FRAC_PI_2);
+    let rgb = room_env(
+        dir.path(),
+        [7.5, 0.0, 2.0],
+        -FRAC_PI_2,
+        SimConfig {
+            sensors: SensorSuite {
+                rgb: Some(box_room_camera(64, 48)),
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    )
+    .observe()
+    .rgb
+    .unwrap();
+    let bed = rgb.iter().filter(|&&c| c == [0, 255, 0]).count();
+    assert!(bed > 100);
+    for (d, c) in est.iter().zip(&rgb) {
+        let want = match c {
+            [128, 64, 255] => 1.5 / 4.5,
+            [0, 255, 0] => 0.5 / 4.5,
+            _ => 1.0,
+        };
+        assert!((d - want).abs() < 1e-6, "{c:?}: {d}");
+    }
+}
+
 /// onnx-segmenter's green-is-bed test model in `dir`, its JSON at
 /// `width × height`.
 fn onnx_model_at(dir: &Path, width: usize, height: usize) -> std::path::PathBuf {
@@ -962,6 +1055,31 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
     );
     let modes = semantic_modes(&out);
     assert_eq!(modes, ["gt", "learned"]);
+    // A confidence needs logits: an ONNX model's scores may be anything.
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            ds_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--semantic",
+            "learned",
+            "--segmenter",
+            model_s,
+            "--segmenter-confidence",
+            "0.5",
+        ],
+        "2",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("--segmenter-confidence is for a `hlpo train segmenter` run"),
+        "{err}"
+    );
     // A JSON that contradicts the model: refused before any episode.
     std::fs::write(
         dir.path().join("green_bed.json"),
@@ -975,6 +1093,121 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
         !o.status.success() && err.contains("but its JSON says 1 × 3 × 36 × 48"),
         "{err}"
     );
+    assert!(!out2.exists());
+}
+
+#[test]
+fn a_trained_depth_network_is_every_agents_depth() {
+    let dir = tempfile::tempdir().unwrap();
+    let train_ds = common::virtual_dataset(&dir.path().join("train"), &[4], 4);
+    let held_out = common::virtual_dataset(&dir.path().join("held"), &[5], 2);
+    let run = dir.path().join("depth");
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let (train_s, held_s, run_s) = (path(&train_ds), path(&held_out), path(&run));
+    let trained = hlpo(
+        &[
+            "train",
+            "depth",
+            "--dataset",
+            &train_s,
+            "--split",
+            "val",
+            "--held-out",
+            &held_s,
+            "--epochs",
+            "1",
+            "--out",
+            &run_s,
+        ],
+        "2",
+    );
+    common::ok(trained, "hlpo train depth");
+    let scores: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("scores.json")).unwrap()).unwrap();
+    assert!(scores["pixels"].as_u64().unwrap() > 0, "{scores}");
+    let abs_rel = scores["abs_rel"].as_f64().unwrap();
+    assert!(abs_rel > 0.0 && abs_rel < 2.0, "{scores}");
+    let eval = |extra: &[&str], out: Option<&Path>, threads: &str| {
+        let mut args = vec![
+            "eval",
+            "--dataset",
+            &held_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--episodes",
+            "2",
+        ];
+        args.extend(extra);
+        let out_s = out.map(path);
+        if let Some(o) = &out_s {
+            args.extend(["--out", o.as_str()]);
+        }
+        hlpo(&args, threads)
+    };
+    let learned = ["--depth", "learned", "--depth-net", run_s.as_str()];
+    let out = dir.path().join("report");
+    common::ok(eval(&learned, Some(&out), "2"), "hlpo eval --depth learned");
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    let sha = scene::checksums::sha256_hex(&std::fs::read(run.join("model.bpk")).unwrap());
+    assert!(
+        md.contains("Depth: estimated from the RGB frame by the depth network of --depth-net")
+            && md.contains(&format!(
+                "| depth | - | RGB 64 × 48 → depth 0.5–5 m | --depth-net | `{sha}` |"
+            )),
+        "{md}"
+    );
+    // The network's depths do not depend on the thread count.
+    let out1 = dir.path().join("report1");
+    common::ok(eval(&learned, Some(&out1), "1"), "the same on one thread");
+    for f in ["episodes_planning.jsonl", "results.md"] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(out1.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // A network trained at another field of view than the agents'
+    // cameras (79°) is refused before any episode.
+    let wide = dir.path().join("wide");
+    std::fs::create_dir(&wide).unwrap();
+    std::fs::copy(run.join("model.bpk"), wide.join("model.bpk")).unwrap();
+    let config = std::fs::read_to_string(run.join("config.json")).unwrap();
+    assert!(config.contains("\"hfov_deg\": 79.0"), "{config}");
+    std::fs::write(
+        wide.join("config.json"),
+        config.replace("\"hfov_deg\": 79.0", "\"hfov_deg\": 90.0"),
+    )
+    .unwrap();
+    let wide_s = path(&wide);
+    let out2 = dir.path().join("report2");
+    for (args, out, want) in [
+        (
+            vec!["--depth", "learned", "--depth-net", wide_s.as_str()],
+            Some(out2.as_path()),
+            "trained at a 90° field of view, but this agent's depth camera has 79°",
+        ),
+        (
+            vec!["--depth", "learned"],
+            None,
+            "--depth learned needs --depth-net",
+        ),
+        (
+            vec!["--depth-net", run_s.as_str()],
+            None,
+            "--depth-net without --depth learned",
+        ),
+        (
+            vec!["--depth", "learned", "--depth-net", held_s.as_str()],
+            None,
+            "config.json",
+        ),
+    ] {
+        let o = eval(&args, out, "2");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    }
     assert!(!out2.exists());
 }
 
@@ -1053,6 +1286,42 @@ fn a_trained_segmenter_is_the_learned_semantic_column() {
     );
     let modes = semantic_modes(&out);
     assert_eq!(modes, ["gt", "gt", "learned", "learned"]);
+    // A confidence no pixel reaches leaves no goal: the learned rows
+    // never stop at one.
+    let sure = dir.path().join("report-sure");
+    let o = hlpo(
+        &[
+            "eval",
+            "--dataset",
+            &held_s,
+            "--split",
+            "val",
+            "--agent",
+            "planning",
+            "--semantic",
+            "learned",
+            "--segmenter",
+            &run_s,
+            "--segmenter-confidence",
+            "0.9999999",
+            "--episodes",
+            "2",
+            "--out",
+            &path(&sure),
+        ],
+        "2",
+    );
+    common::ok(o, "hlpo eval --segmenter-confidence");
+    let md = std::fs::read_to_string(sure.join("results.md")).unwrap();
+    assert!(
+        md.contains("| segmenter | - | RGB 64 × 48, goal classes at p ≥ 0.9999999 | --segmenter |"),
+        "{md}"
+    );
+    let rows = std::fs::read_to_string(sure.join("episodes_planning-learned.jsonl")).unwrap();
+    for row in rows.lines() {
+        let r: serde_json::Value = serde_json::from_str(row).unwrap();
+        assert_eq!(r["success"], 0.0, "{row}");
+    }
     // The network's masks do not depend on the thread count.
     let out1 = dir.path().join("report1");
     common::ok(report(&out1, "1"), "the same on one thread");
@@ -1080,6 +1349,21 @@ fn a_trained_segmenter_is_the_learned_semantic_column() {
         (
             vec!["--semantic", "learned", "--segmenter", held_s.as_str()],
             "config.json",
+        ),
+        (
+            vec![
+                "--semantic",
+                "learned",
+                "--segmenter",
+                run_s.as_str(),
+                "--segmenter-confidence",
+                "1.5",
+            ],
+            "--segmenter-confidence: segmenter confidence 1.5: a probability in [0, 1)",
+        ),
+        (
+            vec!["--segmenter-confidence", "0.5"],
+            "--segmenter-confidence without --semantic learned",
         ),
     ] {
         let mut all = vec![

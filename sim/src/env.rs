@@ -65,6 +65,10 @@ pub struct SimConfig {
     /// semantic camera's; never with `semantic_noise`.
     #[serde(skip)]
     pub segmenter: Option<crate::segment::SegmenterHandle>,
+    /// A network's depth from the RGB frame ("depth learned", for RGB-only
+    /// robots) instead of the depth camera's.
+    #[serde(skip)]
+    pub depth_estimator: Option<crate::segment::DepthEstimatorHandle>,
 }
 
 impl Default for SimConfig {
@@ -82,6 +86,7 @@ impl Default for SimConfig {
             semantic_noise: None,
             seed: 0,
             segmenter: None,
+            depth_estimator: None,
         }
     }
 }
@@ -490,6 +495,9 @@ impl Env {
                 if let (Some(seg), Some(spec)) = (&self.config.segmenter, &suite.semantic) {
                     frames.goal_mask = Some(self.segmented_goal_mask(&*seg.0, spec));
                 }
+                if let (Some(est), Some(spec)) = (&self.config.depth_estimator, &suite.depth) {
+                    frames.depth = Some(self.estimated_depth(&*est.0, spec));
+                }
                 *last = Some((key, frames.clone()));
                 frames
             }
@@ -542,6 +550,21 @@ impl Env {
         let classes = seg.classify(&sensors::rgb_from(&self.scene, &hits));
         let goal = crate::segment::class_of(&self.episode.object_category);
         crate::segment::goal_mask_from_classes(&classes, size, spec, goal)
+    }
+
+    /// The depth a network estimates from an RGB frame rendered at its
+    /// size with the depth camera's pose, read at `spec`'s size.
+    fn estimated_depth(
+        &self,
+        est: &dyn crate::segment::DepthEstimator,
+        spec: &sensors::DepthSpec,
+    ) -> Vec<f32> {
+        let size = est.input_size();
+        let camera = crate::segment::input_camera(&spec.camera, size);
+        let pose = sensors::camera_pose(&camera, self.position, self.yaw, self.pitch);
+        let hits = sensors::render_hits(&self.scene, &camera, &pose);
+        let metres = est.estimate(&sensors::rgb_from(&self.scene, &hits));
+        crate::segment::depth_from_estimate(&metres, size, spec)
     }
 
     /// The episode's landmarks in its start frame (habitat's GPS axes:

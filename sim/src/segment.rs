@@ -1,11 +1,13 @@
-//! The learned goal mask (the paper's data-preparation module): a
-//! segmenter labels every pixel of an RGB frame with an ObjectNav
-//! category or background, and the environment hands agents the pixels of
-//! their goal's category as the goal mask, instead of the semantic
-//! camera's. `sim` knows only this trait; the networks that implement it
-//! live in `hlpo-rl`, so the simulator links no learning framework.
+//! The paper's data-preparation module: a segmenter labels every pixel of
+//! an RGB frame with an ObjectNav category or background, and the
+//! environment hands agents the pixels of their goal's category as the
+//! goal mask, instead of the semantic camera's; a depth estimator gives
+//! every pixel a depth, handed to agents instead of the depth camera's.
+//! `sim` knows only these traits; the networks that implement them live
+//! in `hlpo-rl` and `onnx-segmenter`, so the simulator links no learning
+//! framework.
 
-use crate::sensors::{nearest_source, CameraSpec};
+use crate::sensors::{habitat_depth, nearest_source, CameraSpec, DepthSpec};
 use std::sync::Arc;
 
 /// Class 0 is background; class `1 + k` is `scene::vocab::OBJECTNAV_CATEGORIES[k]`.
@@ -30,6 +32,49 @@ pub fn is_onnx_model(path: &std::path::Path) -> bool {
 /// reads it; the pipeline hashes it): beside it, same stem.
 pub fn onnx_spec_path(model: &std::path::Path) -> std::path::PathBuf {
     model.with_extension("json")
+}
+
+/// Depth from RGB (`hlpo eval --depth learned`): a network that reads an
+/// RGB frame and gives every pixel a planar depth in metres; the
+/// environment hands agents that, clipped and normalised as the depth
+/// camera's would be, instead of the depth camera's.
+pub trait DepthEstimator: Send + Sync {
+    /// The (width, height) of the RGB frame it reads, rendered with the
+    /// depth camera's pose and field of view.
+    fn input_size(&self) -> [usize; 2];
+    /// The horizontal field of view it was trained at: a depth camera of
+    /// another one would read the frame's geometry wrong.
+    fn hfov_deg(&self) -> f64;
+    /// Metres per pixel, row-major, of an `input_size` frame.
+    fn estimate(&self, rgb: &[[u8; 3]]) -> Vec<f32>;
+}
+
+/// A depth estimator in a `SimConfig` (cloned with it, never serialised).
+#[derive(Clone)]
+pub struct DepthEstimatorHandle(pub Arc<dyn DepthEstimator>);
+
+impl std::fmt::Debug for DepthEstimatorHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [w, h] = self.0.input_size();
+        write!(f, "DepthEstimator({w} × {h})")
+    }
+}
+
+/// The depth frame at `spec`'s size from estimated metres of `size`: each
+/// pixel reads its nearest estimate, then the camera's clipping and
+/// normalisation.
+pub fn depth_from_estimate(estimate: &[f32], size: [usize; 2], spec: &DepthSpec) -> Vec<f32> {
+    let [ew, eh] = size;
+    let cam = &spec.camera;
+    let mut out = Vec::with_capacity(cam.width * cam.height);
+    for j in 0..cam.height {
+        let sj = nearest_source(j, eh, cam.height);
+        for i in 0..cam.width {
+            let d = estimate[sj * ew + nearest_source(i, ew, cam.width)];
+            out.push(habitat_depth(spec, d));
+        }
+    }
+    out
 }
 
 /// A segmenter in a `SimConfig` (cloned with it, never serialised).

@@ -296,17 +296,22 @@ pub fn render_hits(scene: &SimScene, spec: &CameraSpec, pose: &Pose) -> Vec<Opti
 /// Habitat's depth: 0 where nothing is hit, clipped to [min, max], then
 /// normalised when asked.
 pub fn depth_from(spec: &DepthSpec, hits: &[Option<Hit>]) -> Vec<f32> {
-    let (lo, hi) = (spec.min_depth as f32, spec.max_depth as f32);
     hits.iter()
-        .map(|h| {
-            let d = h.map_or(0.0, |h| h.t).clamp(lo, hi);
-            if spec.normalize {
-                (d - lo) / (hi - lo)
-            } else {
-                d
-            }
-        })
+        .map(|h| habitat_depth(spec, h.map_or(0.0, |h| h.t)))
         .collect()
+}
+
+/// What the depth camera of `spec` reports for `metres` (0: nothing hit):
+/// clipped to [min, max], then normalised when asked.
+#[inline]
+pub fn habitat_depth(spec: &DepthSpec, metres: f32) -> f32 {
+    let (lo, hi) = (spec.min_depth as f32, spec.max_depth as f32);
+    let d = metres.clamp(lo, hi);
+    if spec.normalize {
+        (d - lo) / (hi - lo)
+    } else {
+        d
+    }
 }
 
 pub fn rgb_from(scene: &SimScene, hits: &[Option<Hit>]) -> Vec<[u8; 3]> {
