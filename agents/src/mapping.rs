@@ -1137,6 +1137,51 @@ mod tests {
     }
 
     #[test]
+    fn a_floor_seen_12_percent_short_is_obstacle_under_the_default_band_only() {
+        // Every floor pixel of a 64 × 48 frame reads 0.88 of its true
+        // depth: from 0.88 m up its point lands 0.88 · 0.12 = 0.106 m above
+        // the floor, over the default band (0.1 m), under a 0.25 m one.
+        let spec = sim::sensors::SensorSuite::objectnav(64, 48, 0.88)
+            .depth
+            .expect("objectnav has depth");
+        let plane = sim::sensors::ImagePlane::new(&spec.camera);
+        let mut depth = vec![0.0_f32; 64 * 48];
+        for j in 0..48 {
+            let y = plane.y(j);
+            if y < -0.2 {
+                let d = 0.88 * (-0.88 / y);
+                for i in 0..64 {
+                    depth[j * 64 + i] = ((d - 0.5) / 4.5) as f32;
+                }
+            }
+        }
+        let obs = Observation {
+            depth: Some(depth),
+            ..Default::default()
+        };
+        let pose = MapPose {
+            a: 0.0,
+            b: 0.0,
+            theta: 0.0,
+        };
+        let count = |band: f64| {
+            let mut m = AgentMap::new(MapParams {
+                half_extent: 6.0,
+                floor_band: band,
+                ..Default::default()
+            });
+            m.update(&obs, &spec, 0.88, pose);
+            let of = |k| m.state.iter().filter(|&&s| s == k).count();
+            (of(OBSTACLE), of(FREE))
+        };
+        let (obstacles, _) = count(MapParams::default().floor_band);
+        assert!(obstacles > 100, "{obstacles}");
+        let (obstacles, free) = count(0.25);
+        assert_eq!(obstacles, 0);
+        assert!(free > 100, "{free}");
+    }
+
+    #[test]
     fn relative_pose_is_what_gps_and_compass_read_from_there() {
         // habitat's sensors (sim::env) for an episode started at S, read
         // at P0 and P, against the same sensors for an episode started at
