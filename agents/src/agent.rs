@@ -64,8 +64,4 @@ pub struct AgentContext {
     /// Trained policies by skill name (pointnav, explore, reacher, e2e)
     /// for the RL agents.
     pub policies: Policies,
-    /// The map's floor band (m) instead of `MapParams`'s 0.1: depth
-    /// points lower than this above the floor are floor (a wider band
-    /// for a noisier depth, e.g. one estimated from RGB).
-    pub floor_band: Option<f64>,
 }

@@ -16,17 +16,12 @@ pub struct AgentEntry {
     build: fn(seed: u64, episode: &str, ctx: &AgentContext) -> Box<dyn Agent>,
 }
 
-/// The controller's parameters `ctx` asks for.
-fn hlpo_params(ctx: &AgentContext) -> HlpoParams {
-    let mut p = HlpoParams::default();
-    if let Some(band) = ctx.floor_band {
-        p.map.floor_band = band;
-    }
-    p
-}
-
 fn hlpo_classical(variant: Variant, ctx: &AgentContext) -> Box<dyn Agent> {
-    Box::new(Hlpo::new(variant, ctx.room_stats.clone(), hlpo_params(ctx)))
+    Box::new(Hlpo::new(
+        variant,
+        ctx.room_stats.clone(),
+        HlpoParams::default(),
+    ))
 }
 
 fn hlpo_trained(
@@ -42,7 +37,7 @@ fn hlpo_trained(
         .iter()
         .filter_map(|k| Some((policy_skill(k).to_string(), ctx.policies.get(*k)?.clone())))
         .collect();
-    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), hlpo_params(ctx));
+    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
     // Only its own skills trained: HLPO(Map)'s PointNav stays on the map
     // even when a PointNav run is given for the other agents.
     h.use_policies(name, policies, seed, episode);

@@ -344,10 +344,6 @@ struct EvalArgs {
     /// The network of `--depth learned`: a `hlpo train depth` run folder.
     #[arg(long)]
     depth_net: Option<PathBuf>,
-    /// The agents' map takes depth points lower than this above the floor
-    /// (m) as floor (default 0.1); a noisier depth needs a wider band.
-    #[arg(long)]
-    map_floor_band: Option<f64>,
     /// The object-to-room statistic (`roomstats`) HLPO's global policy
     /// ranks landmarks with.
     #[arg(long)]
@@ -772,12 +768,6 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             }
             m
         },
-        floor_band: match a.map_floor_band {
-            Some(b) if !(b.is_finite() && b > 0.0 && b < 1.0) => {
-                bail!("--map-floor-band {b}: a height in metres, above 0 and below 1 (the map's obstacle top)")
-            }
-            b => b,
-        },
     };
     let mut modes: Vec<SemanticArg> = Vec::new();
     for m in &a.semantic {
@@ -1042,9 +1032,6 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         scene::output::write_json(&out.join("summary.json"), &rows)?;
         scene::output::write_json(&out.join("results.json"), &rows)?;
         let mut md = eval::results_markdown(&summaries);
-        if let Some(b) = a.map_floor_band {
-            md += &format!("\nThe agents' map took depth points under {b} m above the floor as floor (--map-floor-band; the default is 0.1 m).\n");
-        }
         if a.depth == DepthArg::Learned {
             md += "\nDepth: estimated from the RGB frame by the depth network of --depth-net (every agent, every column), not the depth camera's.\n";
         }

@@ -1158,16 +1158,6 @@ fn a_trained_depth_network_is_every_agents_depth() {
             )),
         "{md}"
     );
-    // A wider floor band for the noisier depth is said in the report.
-    let banded = dir.path().join("report-band");
-    let mut with_band = learned.to_vec();
-    with_band.extend(["--map-floor-band", "0.3"]);
-    common::ok(eval(&with_band, Some(&banded), "2"), "--map-floor-band");
-    let md = std::fs::read_to_string(banded.join("results.md")).unwrap();
-    assert!(
-        md.contains("The agents' map took depth points under 0.3 m above the floor as floor"),
-        "{md}"
-    );
     // The network's depths do not depend on the thread count.
     let out1 = dir.path().join("report1");
     common::ok(eval(&learned, Some(&out1), "1"), "the same on one thread");
@@ -1212,11 +1202,6 @@ fn a_trained_depth_network_is_every_agents_depth() {
             vec!["--depth", "learned", "--depth-net", held_s.as_str()],
             None,
             "config.json",
-        ),
-        (
-            vec!["--map-floor-band", "1.5"],
-            None,
-            "--map-floor-band 1.5: a height in metres, above 0 and below 1",
         ),
     ] {
         let o = eval(&args, out, "2");
