@@ -230,6 +230,10 @@ struct TrainArgs {
     /// The segmenter decoder's kernel, 3 or 1 (default 3).
     #[arg(long)]
     decoder_kernel: Option<usize>,
+    /// The segmenter's (or depth network's) first-level channels, a
+    /// multiple of 4 (default 8; the next levels have 2× and 4×).
+    #[arg(long)]
+    base_channels: Option<usize>,
     /// DD-PPO workers, each with the preset's environments: threads of this
     /// process (default 1), processes of this machine with
     /// --worker-processes, or under `mpirun -np N` (a build with
@@ -472,9 +476,13 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     let Some(skill) = a.skill.skill() else {
         return train_frames_cmd(a);
     };
-    if !a.held_out.is_empty() || a.epochs.is_some() || a.decoder_kernel.is_some() {
+    if !a.held_out.is_empty()
+        || a.epochs.is_some()
+        || a.decoder_kernel.is_some()
+        || a.base_channels.is_some()
+    {
         bail!(
-            "--held-out, --epochs and --decoder-kernel are the segmenter's and the depth network's (hlpo train segmenter|depth)"
+            "--held-out, --epochs, --decoder-kernel and --base-channels are the segmenter's and the depth network's (hlpo train segmenter|depth)"
         );
     }
     let steps = a.steps.unwrap_or(100_000);
@@ -659,6 +667,9 @@ fn train_frames_cmd(a: TrainArgs) -> Result<()> {
         decoder_kernel: a
             .decoder_kernel
             .unwrap_or(segmenter::SegmenterConfig::default().decoder_kernel),
+        base_channels: a
+            .base_channels
+            .unwrap_or(segmenter::SegmenterConfig::default().base_channels),
         seed: a.seed,
         ..Default::default()
     };

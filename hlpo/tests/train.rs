@@ -633,7 +633,19 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
         ),
         (
             vec!["train", "pointnav", "--epochs", "3"],
-            "--held-out, --epochs and --decoder-kernel are the segmenter's",
+            "--held-out, --epochs, --decoder-kernel and --base-channels are the segmenter's",
+        ),
+        (
+            vec!["train", "reacher", "--base-channels", "16"],
+            "--base-channels are the segmenter's and the depth network's",
+        ),
+        (
+            vec!["train", "depth", "--held-out", "h", "--base-channels", "6"],
+            "segmenter base channels 6: a multiple of 4 from 4 to 256",
+        ),
+        (
+            vec!["train", "depth", "--held-out", "h", "--steps", "9"],
+            "--steps is for the RL skills; the depth network trains for --epochs",
         ),
         (
             vec!["train", "segmenter", "--held-out", "h", "--resume"],
