@@ -84,6 +84,10 @@ struct PipelineArgs {
     /// the evaluation runs GT, learned and noisy semantics.
     #[arg(long)]
     segmenter: Option<PathBuf>,
+    /// With a `hlpo train segmenter` run: its goal classes only at this
+    /// softmax probability or more (hlpo eval --segmenter-confidence).
+    #[arg(long)]
+    segmenter_confidence: Option<f32>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Rerun every stage even when its outputs are current.
@@ -447,6 +451,7 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
             dir: a.models.unwrap_or_else(hlpo_rl::policy::default_models_dir),
         }),
         segmenter: a.segmenter,
+        segmenter_confidence: a.segmenter_confidence,
         seed: a.seed,
         force: a.force,
         tools,

@@ -66,6 +66,9 @@ pub struct Options {
     /// --segmenter`: a `hlpo train segmenter` run or `MODEL.onnx`);
     /// `None`: GT and noisy semantics only.
     pub segmenter: Option<PathBuf>,
+    /// `hlpo eval --segmenter-confidence`: the segmenter's goal classes
+    /// only at this softmax probability or more (a run's segmenter only).
+    pub segmenter_confidence: Option<f32>,
     pub seed: u64,
     /// Rerun every stage.
     pub force: bool,
@@ -368,6 +371,11 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         if let Some(p) = segmenter_files(seg).iter().find(|p| !p.is_file()) {
             return Err(file_err(p, "no such file (--segmenter)"));
         }
+    }
+    if opts.segmenter.is_none() && opts.segmenter_confidence.is_some() {
+        return Err(PipelineError::Setup(
+            "--segmenter-confidence without --segmenter: nothing would read it".into(),
+        ));
     }
     // Trained skills: those given, else the runs found in OUT/runs/SKILL.
     let found;
@@ -715,6 +723,9 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             args.extend([os("--segmenter"), seg.clone().into()]);
             inputs.extend(segmenter_files(seg));
         }
+        if let Some(p) = opts.segmenter_confidence {
+            args.extend([os("--segmenter-confidence"), os(p.to_string())]);
+        }
         if let (Some(m), false) = (&opts.shipped, shipped_skills.is_empty()) {
             args.extend([os("--models"), m.dir.clone().into()]);
             inputs.extend(shipped_files.iter().cloned());
@@ -988,6 +999,7 @@ mod tests {
             policies: vec![],
             shipped: None,
             segmenter: None,
+            segmenter_confidence: None,
             seed: 0,
             force: false,
             tools: tools.path().to_owned(),
