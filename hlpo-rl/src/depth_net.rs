@@ -16,10 +16,9 @@
 
 use crate::plain_unet::PlainUNet;
 use crate::segmenter::{
-    check_run_inputs, file_err, fit, normalised, pretty, write_run_folder, FrameSet, SegNet,
+    check_run_inputs, fit, load_run, normalised, pretty, write_run_folder, FrameSet,
     SegmenterConfig,
 };
-use burn::module::Module;
 use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor, TensorData};
 use std::path::Path;
@@ -263,21 +262,8 @@ impl LoadedDepthNet {
     /// `run/config.json` and `run/model.bpk` as `hlpo train depth` wrote
     /// them.
     pub fn load(run: &Path) -> Result<LoadedDepthNet, String> {
-        let cfg_path = run.join("config.json");
-        let bytes = std::fs::read(&cfg_path).map_err(|e| file_err(&cfg_path, e))?;
-        let cfg = DepthRun::parse(&bytes).map_err(|e| file_err(&cfg_path, e))?;
-        let model_path = run.join("model.bpk");
-        let device = Device::flex();
-        let model: SegNet = cfg
-            .depth
-            .network
-            .init_with_head(&device, 1)
-            .try_load_file(&model_path)
-            .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
-        Ok(LoadedDepthNet {
-            run: cfg,
-            net: model.plain(),
-        })
+        let (cfg, net) = load_run(run, DepthRun::parse, |c| (&c.depth.network, 1))?;
+        Ok(LoadedDepthNet { run: cfg, net })
     }
 
     /// Depths of `frames`' pixels (frames of the network's size).

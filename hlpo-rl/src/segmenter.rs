@@ -860,6 +860,28 @@ pub(crate) fn pretty<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data") + "\n"
 }
 
+/// A run folder of either network: `config.json` read by `parse`, then
+/// `model.bpk` as the U-Net `shape` gives (its settings and head
+/// channels), as the plain forward pass; errors name the file.
+pub(crate) fn load_run<C>(
+    run: &Path,
+    parse: fn(&[u8]) -> Result<C, String>,
+    shape: fn(&C) -> (&SegmenterConfig, usize),
+) -> Result<(C, PlainUNet), String> {
+    let cfg_path = run.join("config.json");
+    let bytes = std::fs::read(&cfg_path).map_err(|e| file_err(&cfg_path, e))?;
+    let cfg = parse(&bytes).map_err(|e| file_err(&cfg_path, e))?;
+    let model_path = run.join("model.bpk");
+    let (network, outputs) = shape(&cfg);
+    let device = Device::flex();
+    let model = network
+        .init_with_head(&device, outputs)
+        .try_load_file(&model_path)
+        .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
+    let net = model.plain();
+    Ok((cfg, net))
+}
+
 /// A trained segmenter at evaluation (the plain forward pass).
 pub struct LoadedSegmenter {
     pub run: SegmenterRun,
@@ -873,19 +895,10 @@ impl LoadedSegmenter {
     /// `run/config.json` and `run/model.bpk` as `hlpo train segmenter`
     /// wrote them.
     pub fn load(run: &Path) -> Result<LoadedSegmenter, String> {
-        let cfg_path = run.join("config.json");
-        let bytes = std::fs::read(&cfg_path).map_err(|e| file_err(&cfg_path, e))?;
-        let cfg = SegmenterRun::parse(&bytes).map_err(|e| file_err(&cfg_path, e))?;
-        let device = Device::flex();
-        let model_path = run.join("model.bpk");
-        let model = cfg
-            .segmenter
-            .init(&device)
-            .try_load_file(&model_path)
-            .map_err(|e| file_err(&model_path, format!("{e:?}")))?;
+        let (cfg, net) = load_run(run, SegmenterRun::parse, |c| (&c.segmenter, CLASSES))?;
         Ok(LoadedSegmenter {
             run: cfg,
-            net: model.plain(),
+            net,
             min_confidence: 0.0,
         })
     }

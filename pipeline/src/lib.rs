@@ -372,10 +372,19 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             return Err(file_err(p, "no such file (--segmenter)"));
         }
     }
-    if opts.segmenter.is_none() && opts.segmenter_confidence.is_some() {
-        return Err(PipelineError::Setup(
-            "--segmenter-confidence without --segmenter: nothing would read it".into(),
-        ));
+    match (&opts.segmenter, opts.segmenter_confidence) {
+        (None, Some(_)) => {
+            return Err(PipelineError::Setup(
+                "--segmenter-confidence without --segmenter: nothing would read it".into(),
+            ))
+        }
+        // Refused here, not by the eval stage after the others ran.
+        (Some(seg), Some(_)) if sim::segment::is_onnx_model(seg) => {
+            return Err(PipelineError::Setup(
+                "--segmenter-confidence is for a `hlpo train segmenter` run: an ONNX model's scores are not known to be logits".into(),
+            ))
+        }
+        _ => {}
     }
     // Trained skills: those given, else the runs found in OUT/runs/SKILL.
     let found;
