@@ -369,14 +369,7 @@ impl Agent for Hlpo {
                 .map
                 .update(obs, spec, spec.camera.position[1], pose);
         }
-        if self
-            .shared
-            .reached
-            .last()
-            .is_none_or(|q| (q[0] - pose.a).hypot(q[1] - pose.b) > 0.1)
-        {
-            self.shared.reached.push(pose.at());
-        }
+        self.shared.note_position(pose);
         let mut action = self.decide_action(env, obs, pose, turn);
         // A trained skill chose its action seeing the collision (its
         // network read the last action and the frame); only the classical
@@ -388,11 +381,7 @@ impl Agent for Hlpo {
         if collided && action == Action::MoveForward && !trained {
             // Not the same step into the same wall: turn first (sides
             // alternate so a corner is left either way).
-            action = if self.collisions % 2 == 1 {
-                Action::TurnLeft
-            } else {
-                Action::TurnRight
-            };
+            action = crate::skills::turn_after_bump(self.collisions);
         }
         self.last = Some((pose, action));
         self.shared.steps += 1;

@@ -108,6 +108,12 @@ pub const REGISTRY: &[AgentEntry] = &[
         build: |seed, episode, ctx| hlpo_trained("2rl", Variant::Planning, seed, episode, ctx),
     },
     AgentEntry {
+        name: "2rl-mapcrop",
+        about: "the 2RL baseline with an Explore and a GoalReacher that also read a crop of their own map (a named variant, not the paper's inputs)",
+        policies: &["explore-map", "reacher-map"],
+        build: |seed, episode, ctx| hlpo_trained("2rl-mapcrop", Variant::Planning, seed, episode, ctx),
+    },
+    AgentEntry {
         name: "e2e-rl",
         about: "the end-to-end RL baseline",
         policies: &["e2e"],
@@ -154,9 +160,9 @@ pub fn policies_needed(name: &str) -> &'static [&'static str] {
     entry(name).map_or(&[], |e| e.policies)
 }
 
-/// The skill a policy key plays: `pointnav-map` and `reacher-map` (skills
-/// that also read a crop of their own map) are a `pointnav` and a
-/// `reacher`; the other keys are skill names.
+/// The skill a policy key plays: `pointnav-map`, `explore-map` and
+/// `reacher-map` (skills that also read a crop of their own map) are a
+/// `pointnav`, an `explore` and a `reacher`; the other keys are skill names.
 pub fn policy_skill(key: &str) -> &str {
     key.strip_suffix("-map").unwrap_or(key)
 }
@@ -201,6 +207,10 @@ pub const SHIPPED: &[ShippedRun] = &[
     },
     ShippedRun {
         key: "pointnav-map",
+        preset: "cpu-small-map",
+    },
+    ShippedRun {
+        key: "explore-map",
         preset: "cpu-small-map",
     },
     ShippedRun {

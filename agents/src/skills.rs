@@ -190,6 +190,11 @@ impl Shared {
         self.reached.iter().any(|&q| closer_than(q, p, REACHED))
     }
 
+    /// Records where the agent stands (`reached`), once per 0.1 m moved.
+    pub fn note_position(&mut self, pose: MapPose) {
+        note_position(&mut self.reached, pose);
+    }
+
     /// Whether Explore still goes to the frontier cell at `p`: inside
     /// `room`'s area (anywhere without a room), not where the agent has
     /// stood.
@@ -392,6 +397,92 @@ impl Skill for Explore {
             Some(p) => SkillStep::Act(s.drive(&p, input.pose, input.turn)),
             None => SkillStep::Done(Outcome::Failed("no frontier reachable".into())),
         }
+    }
+}
+
+/// Appends `pose` to `reached` when it is over 0.1 m from the last place.
+fn note_position(reached: &mut Vec<[f64; 2]>, pose: MapPose) {
+    if reached
+        .last()
+        .is_none_or(|q| (q[0] - pose.a).hypot(q[1] - pose.b) > 0.1)
+    {
+        reached.push(pose.at());
+    }
+}
+
+/// The classical skills' answer to a forward that did not move, instead of
+/// the same step into the same wall: a turn, the sides alternating with
+/// the count of such bumps so that a corner is left either way.
+pub fn turn_after_bump(bumps: usize) -> Action {
+    if bumps % 2 == 1 {
+        Action::TurnLeft
+    } else {
+        Action::TurnRight
+    }
+}
+
+/// The classical frontier explorer (Explore over the whole map, the
+/// Planning baseline's phase) as the teacher of a trained Explore. It is
+/// stepped on every frame, as the controller steps it (collision marks,
+/// where the agent stood, its plan kept for `replan_every` steps, the turn
+/// after a bump), on the map it is lent, whatever action is then taken; so
+/// its state follows from the frames and moves alone, and a training
+/// resume's replay rebuilds it exactly. Its answer when nothing is left to
+/// explore is stop.
+pub struct FrontierTeacher {
+    shared: Shared,
+    explore: Explore,
+    bumps: usize,
+    next: Action,
+}
+
+impl Default for FrontierTeacher {
+    fn default() -> Self {
+        // The map is lent at each step; its own stays a placeholder.
+        let params = HlpoParams {
+            map: MapParams {
+                half_extent: 0.5,
+                ..MapParams::default()
+            },
+            ..HlpoParams::default()
+        };
+        FrontierTeacher {
+            shared: Shared::new(params),
+            explore: Explore::everywhere(),
+            bumps: 0,
+            next: Action::Stop,
+        }
+    }
+}
+
+impl FrontierTeacher {
+    /// After the frame `input.obs` went onto `map` at `input.pose`
+    /// (`bumped`: the move that led there was a blocked forward, already
+    /// marked): what the frontier explorer does next.
+    pub fn observe(&mut self, map: &mut AgentMap, input: &SkillInput, bumped: bool) {
+        std::mem::swap(map, &mut self.shared.map);
+        let s = &mut self.shared;
+        if bumped {
+            s.invalidate_plan();
+            self.bumps += 1;
+        }
+        s.note_position(input.pose);
+        let mut a = match self.explore.step(s, input) {
+            SkillStep::Act(a) => a,
+            SkillStep::Done(_) => Action::Stop,
+        };
+        if bumped && a == Action::MoveForward {
+            a = turn_after_bump(self.bumps);
+        }
+        s.steps += 1;
+        s.log.clear();
+        std::mem::swap(map, &mut self.shared.map);
+        self.next = a;
+    }
+
+    /// Its action for the last frame observed.
+    pub fn action(&self) -> Action {
+        self.next
     }
 }
 

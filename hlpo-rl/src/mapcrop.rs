@@ -8,7 +8,7 @@
 //! the pixel is an obstacle), free (some is free), goal (PointNav: 1 at the
 //! point goal's pixel, or where the line to it leaves the crop;
 //! GoalReacher: 1 at each pixel holding the centre of a goal cell of the
-//! map, the detections the controller confirmed). Training reads
+//! map, the detections the controller confirmed; Explore: empty). Training reads
 //! the map its environment keeps from the training camera
 //! (`tasks::TaskEnv`), evaluation the controller's map; the same function
 //! makes both.
@@ -30,6 +30,9 @@ pub enum CropGoal {
     Point([f32; 3]),
     /// The map's goal cells (`AgentMap::goal`): GoalReacher's.
     MappedCells,
+    /// An empty goal plane: Explore's (its target is the frontier the
+    /// obstacle and free planes already show).
+    Nothing,
 }
 
 /// The crop of `map` around `pose` (start frame) with `goal` on its goal
@@ -79,6 +82,7 @@ pub fn map_crop(
                 out[base + 2 * n + k] = 1.0;
             }
         }
+        CropGoal::Nothing => {}
         CropGoal::MappedCells => {
             for &c in &map.goal {
                 let q = map.centre(c);
@@ -232,5 +236,11 @@ mod tests {
             .map(|k| (k % 32, k / 32))
             .collect();
         assert_eq!(marked, [(16, 3), (20, 12)]);
+        // Explore's crop: the same obstacle and free planes, its goal plane
+        // empty even with goal cells on the map.
+        let mut explore = Vec::new();
+        map_crop(&map, FACING_B, CropGoal::Nothing, 32, 24, &mut explore);
+        assert_eq!(explore[..2 * 768], out[..2 * 768]);
+        assert!(explore[2 * 768..].iter().all(|&v| v == 0.0));
     }
 }

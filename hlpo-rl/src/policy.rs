@@ -471,9 +471,10 @@ impl agents::skills::Skill for RlSkill {
                 }
                 self.steps += 1;
                 let v = gps_compass_from(pose, origin);
+                let crop = self.map_crop(s, pose, crate::mapcrop::CropGoal::Nothing);
                 match self
                     .runner
-                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &[], &category)
+                    .act(obs, TRAINED_WIDTH, TRAINED_HEIGHT, &v, &crop, &category)
                 {
                     Action::Stop => SkillStep::Done(Outcome::Explored),
                     a => SkillStep::Act(a),

@@ -122,12 +122,13 @@ fn vector_inputs(skill: Skill) -> usize {
 }
 
 /// Preset `name` for `skill`, or why there is none: `cpu-small-map` is
-/// PointNav's and GoalReacher's only (its crop's goal plane draws the point
-/// goal or the mapped goal cells; Explore and E2E have no goal to draw).
+/// not E2E's (its crop's goal plane draws the point goal, the mapped goal
+/// cells or, for Explore, nothing: the frontier is where free meets
+/// unknown; E2E's goal is a category the map cannot show).
 pub fn preset_for(name: &str, skill: Skill) -> Result<Preset, String> {
-    if name == "cpu-small-map" && !matches!(skill, Skill::PointNav | Skill::Reacher) {
+    if name == "cpu-small-map" && skill == Skill::E2e {
         return Err(format!(
-            "preset cpu-small-map is for pointnav and reacher (its map crop draws the point goal or the mapped goal), not {}",
+            "preset cpu-small-map is for pointnav, explore and reacher (its map crop draws the point goal, the mapped goal or the frontier), not {}",
             skill.name()
         ));
     }
@@ -201,4 +202,29 @@ pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
         },
         envs,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tasks::TaskParams;
+
+    #[test]
+    fn a_map_reading_explore_covers_an_objectnav_episode_and_e2e_has_no_map_preset() {
+        let plain = preset_for("cpu-small", Skill::Explore).unwrap();
+        let map = preset_for("cpu-small-map", Skill::Explore).unwrap();
+        // Depth and the crop's three planes; no RGB (cpu-small-map).
+        assert_eq!((map.net.channels, plain.net.channels), (4, 4));
+        assert!(map.image.map && !map.image.rgb);
+        let (p, m) = (TaskParams::for_preset(&plain), TaskParams::for_preset(&map));
+        assert_eq!((p.explore_budget, p.agent_map), (120, false));
+        assert_eq!((m.explore_budget, m.agent_map), (500, true));
+        // The other map-reading skills keep their skill's task.
+        let pointnav = preset_for("cpu-small-map", Skill::PointNav).unwrap();
+        let t = TaskParams::for_preset(&pointnav);
+        assert_eq!(t.explore_budget, 120);
+        assert!(t.agent_map);
+        let err = preset_for("cpu-small-map", Skill::E2e).unwrap_err();
+        assert!(err.contains("not e2e"), "{err}");
+    }
 }

@@ -63,6 +63,25 @@ impl TaskParams {
 }
 
 impl TaskParams {
+    /// `preset`'s task: its skill's, keeping the agent's map for a network
+    /// that reads a crop of it. A map-reading Explore learns to cover a
+    /// whole building (the 2RL baseline's phase: it explores until the goal
+    /// is seen), so its episode is an ObjectNav episode's length
+    /// (`max_steps`), not a room's `explore_budget`.
+    pub fn for_preset(preset: &Preset) -> TaskParams {
+        let base = TaskParams::for_skill(preset.skill);
+        let map = preset.image.map;
+        TaskParams {
+            agent_map: map,
+            explore_budget: if map && preset.skill == Skill::Explore {
+                base.max_steps
+            } else {
+                base.explore_budget
+            },
+            ..base
+        }
+    }
+
     pub fn for_skill(skill: Skill) -> TaskParams {
         let base = TaskParams {
             min_geodesic: 1.0,
@@ -230,6 +249,8 @@ pub struct TaskEnv {
     /// The agent's own map of this episode (`TaskParams::agent_map`) and
     /// the episode's actions.
     map: Option<AgentMap>,
+    /// A map-keeping Explore's teacher, kept up to date frame by frame.
+    frontier: Option<agents::skills::FrontierTeacher>,
     /// The pose of the frame last put on the map.
     mapped_pose: Option<MapPose>,
     actions: Vec<u8>,
@@ -329,11 +350,12 @@ pub fn nearest_goal_object(episode: &Episode, from: [f64; 3]) -> Option<[f64; 3]
         })
 }
 
-/// Whether the skill's task has a goal field for the oracle teacher
-/// (Explore has none).
-pub fn has_teacher(skill: Skill) -> bool {
+/// Whether the skill's task has a teacher: the oracle down its goal field,
+/// or for an Explore that keeps the agent's map (`agent_map`) the
+/// classical frontier explorer on that map (a plain Explore has neither).
+pub fn has_teacher(skill: Skill, agent_map: bool) -> bool {
     match skill {
-        Skill::Explore => false,
+        Skill::Explore => agent_map,
         Skill::PointNav | Skill::Reacher | Skill::E2e => true,
     }
 }
@@ -368,6 +390,7 @@ impl TaskEnv {
             prev_action: 0,
             run_steps: 0,
             map: None,
+            frontier: None,
             mapped_pose: None,
             actions: Vec::new(),
             step_s: 0.0,
@@ -406,6 +429,8 @@ impl TaskEnv {
             .params
             .agent_map
             .then(|| AgentMap::new(training_map_params()));
+        self.frontier = (self.map.is_some() && self.skill == Skill::Explore)
+            .then(agents::skills::FrontierTeacher::default);
         self.map_frame(first, None);
     }
 
@@ -427,10 +452,20 @@ impl TaskEnv {
         };
         let pose = MapPose::from_obs(obs);
         let last = self.mapped_pose.zip(action);
-        if let Some(prev) = agents::mapping::blocked_forward(last, pose) {
+        let blocked = agents::mapping::blocked_forward(last, pose);
+        if let Some(prev) = blocked {
             map.mark_blocked(prev);
         }
         map.update(obs, spec, spec.camera.position[1], pose);
+        if let Some(t) = &mut self.frontier {
+            let input = agents::skills::SkillInput {
+                env: &self.env,
+                pose,
+                turn: self.config.turn_deg.to_radians(),
+                obs,
+            };
+            t.observe(map, &input, blocked.is_some());
+        }
         self.mapped_pose = Some(pose);
     }
 
@@ -439,11 +474,16 @@ impl TaskEnv {
         self.map.as_ref()
     }
 
-    /// The privileged teacher's action from the current state: the oracle
+    /// The teacher's action from the current state: the privileged oracle
     /// down the task's own goal field (point goal, or the nearest view
-    /// point for GoalReacher and E2E). Explore has no goal field, so none.
+    /// point for GoalReacher and E2E); for a map-keeping Explore the
+    /// frontier explorer on the agent's own map; a plain Explore has none.
     pub fn teacher_action(&self) -> Option<Action> {
-        has_teacher(self.skill).then(|| agents::classical::oracle_action(&self.env))
+        if self.skill == Skill::Explore {
+            return self.frontier.as_ref().map(|t| t.action());
+        }
+        has_teacher(self.skill, self.params.agent_map)
+            .then(|| agents::classical::oracle_action(&self.env))
     }
 
     /// Applies `action`; returns the reward, and the finished episode's
@@ -702,6 +742,7 @@ impl TaskEnv {
             prev_action: s.prev_action,
             run_steps: 0,
             map: None,
+            frontier: None,
             mapped_pose: None,
             actions: Vec::new(),
             step_s: 0.0,
@@ -1002,6 +1043,7 @@ impl TaskEnv {
                 Skill::PointNav => {
                     crate::mapcrop::CropGoal::Point([vector[v0], vector[v0 + 1], vector[v0 + 2]])
                 }
+                Skill::Explore => crate::mapcrop::CropGoal::Nothing,
                 _ => crate::mapcrop::CropGoal::MappedCells,
             };
             crate::mapcrop::map_crop(map, pose, goal, preset.net.width, preset.net.height, frame);

@@ -386,7 +386,7 @@ impl Worker {
         let mut report = UpdateReport::default();
         let t0 = Instant::now();
         let teacher_weight = preset.ppo.teacher_weight(run_steps);
-        let teach = teacher_weight > 0.0 && tasks::has_teacher(preset.skill);
+        let teach = teacher_weight > 0.0 && tasks::has_teacher(preset.skill, preset.image.map);
         let (r, next, forward_s, render_s) = self.rollout(preset, &mut report.episodes, teach);
         report.rollout_s = t0.elapsed().as_secs_f64();
         report.forward_s = forward_s;

@@ -532,9 +532,9 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         if !(c.is_finite() && c >= 0.0) {
             bail!("--teacher-coef {c}: a weight is a finite number ≥ 0");
         }
-        if c > 0.0 && !tasks::has_teacher(skill) {
+        if c > 0.0 && !tasks::has_teacher(skill, preset.image.map) {
             bail!(
-                "--teacher-coef: {} has no goal field for a teacher",
+                "--teacher-coef: {} has no goal field for a teacher (a map-reading one, --preset cpu-small-map, has the frontier explorer)",
                 skill.name()
             );
         }
@@ -560,10 +560,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     )
     .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
     let config = train::TrainConfig {
-        task: tasks::TaskParams {
-            agent_map: preset.image.map,
-            ..tasks::TaskParams::for_skill(skill)
-        },
+        task: tasks::TaskParams::for_preset(&preset),
         preset,
         workers,
         seed: a.seed,
@@ -761,7 +758,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 }
                 if registry::policy_reads_map(skill) && !loaded.preset.image.map {
                     bail!(
-                        "--policy {spec}: `{skill}` is a {plays} that reads its own map, but that run's preset {} has no map input",
+                        "--policy {spec}: `{skill}` is the {plays} skill reading its own map, but that run's preset {} has no map input",
                         loaded.preset.name
                     );
                 }

@@ -59,10 +59,7 @@ fn env_for(data: &Arc<TaskData>, skill: Skill, s: &TaskState) -> TaskEnv {
 
 /// The environment of `preset`'s task saved as `s`.
 fn restored(data: &Arc<TaskData>, p: &presets::Preset, s: &TaskState) -> Result<TaskEnv, String> {
-    let params = TaskParams {
-        agent_map: p.image.map,
-        ..TaskParams::for_skill(p.skill)
-    };
+    let params = TaskParams::for_preset(p);
     let cam = data.scenes[0].agent.camera_height;
     let sim = Arc::new(hlpo_rl::tasks::sim_config(p, &params, cam));
     TaskEnv::restore(p.skill, params, sim, data.clone(), s)
@@ -337,6 +334,76 @@ fn the_oracle_teacher_drives_pointnav_and_goal_reacher_episodes_to_success() {
 }
 
 #[test]
+fn the_frontier_teacher_of_a_map_reading_explore_uncovers_the_building() {
+    // Building 3's episodes; each environment's own map, 500-step episodes.
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let agent = landmarks::body::Body::default();
+    let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::Explore).unwrap());
+    let p = small_preset("cpu-small-map", Skill::Explore);
+    assert_eq!(TaskParams::for_preset(&p).explore_budget, 500);
+    // A shorter episode than the 500 steps: in this small building random
+    // turns and steps see most of the floor in 500.
+    let params = TaskParams {
+        explore_budget: 150,
+        ..TaskParams::for_preset(&p)
+    };
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
+    // The navigable floor of the main island: what there is to see.
+    let nav = &data.scenes[0].nav;
+    let island: usize = data.main_cells[0].iter().map(|c| c.len()).sum();
+    let floor = island as f64 * nav.cell * nav.cell;
+    let mut turns = scene::rng::SplitMix64::keyed(9, "random");
+    let (mut taught, mut random) = (Vec::new(), Vec::new());
+    for k in 0..3 {
+        for teacher in [true, false] {
+            let rng = scene::rng::SplitMix64::keyed(k, "explore");
+            let mut env = TaskEnv::new(
+                Skill::Explore,
+                params.clone(),
+                sim.clone(),
+                data.clone(),
+                rng,
+            )
+            .unwrap();
+            let stats = loop {
+                let a = if teacher {
+                    env.teacher_action()
+                        .expect("a map-keeping Explore has a teacher")
+                } else {
+                    hlpo_rl::tasks::ACTIONS[1 + turns.below(3)]
+                };
+                if let (_, Some(stats), _) = env.step(a) {
+                    break stats;
+                }
+            };
+            if teacher { &mut taught } else { &mut random }.push(stats.area_m2);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    eprintln!("floor {floor:.1} m², teacher {taught:?}, random {random:?}");
+    assert!(
+        mean(&taught) >= 0.7 * floor,
+        "teacher {taught:?} of {floor:.1} m²"
+    );
+    assert!(
+        mean(&taught) > mean(&random),
+        "{taught:?} against {random:?}"
+    );
+    // A plain Explore (no map) still has none.
+    let plain = small(Skill::Explore);
+    let params = TaskParams::for_preset(&plain);
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(
+        &plain,
+        &params,
+        agent.camera_height,
+    ));
+    let rng = scene::rng::SplitMix64::keyed(0, "explore");
+    let env = TaskEnv::new(Skill::Explore, params, sim, data, rng).unwrap();
+    assert!(env.teacher_action().is_none());
+}
+
+#[test]
 fn the_teacher_term_pulls_the_policy_towards_the_teacher() {
     let dir = tempfile::tempdir().unwrap();
     let data = pointnav_data(dir.path());
@@ -373,13 +440,16 @@ fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
 }
 
 fn config_for(preset: &str, skill: Skill, workers: usize, updates: u64) -> TrainConfig {
-    let preset = small_preset(preset, skill);
+    let mut preset = small_preset(preset, skill);
     let per = (workers * preset.envs * preset.ppo.rollout) as u64;
+    if preset.image.map && skill == Skill::Explore {
+        // The frontier teacher on for the whole run: a resume must rebuild
+        // its state (plan, follower, where the agent stood) exactly too.
+        preset.ppo.teacher_coef = 1.0;
+        preset.ppo.teacher_steps = 1_000_000;
+    }
     TrainConfig {
-        task: TaskParams {
-            agent_map: preset.image.map,
-            ..TaskParams::for_skill(skill)
-        },
+        task: TaskParams::for_preset(&preset),
         preset,
         workers,
         seed: 3,
@@ -461,6 +531,8 @@ fn resume_continues_to_the_numbers_of_an_uninterrupted_run() {
         ("cpu-small", Skill::Explore),
         // The map is rebuilt from the checkpoint's actions.
         ("cpu-small-map", Skill::PointNav),
+        // The map and the seen area both.
+        ("cpu-small-map", Skill::Explore),
     ] {
         let folder = dir.path().join(format!("{preset}-{}", skill.name()));
         resumes_exactly(preset, skill, &folder, &data);
@@ -624,8 +696,8 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
             "without --teacher-steps",
         ),
         (
-            vec!["train", "explore", "--preset", "cpu-small-map"],
-            "preset cpu-small-map is for pointnav",
+            vec!["train", "e2e", "--preset", "cpu-small-map"],
+            "preset cpu-small-map is for pointnav, explore and reacher",
         ),
         (
             vec!["train", "pointnav", "--dataset", "other", "--scenes", "s"],
@@ -719,6 +791,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         ("explore", "cpu-small"),
         ("reacher", "cpu-small"),
         ("e2e", "cpu-small"),
+        ("explore", "cpu-small-map"),
         ("pointnav", "cpu-small-map"),
         ("reacher", "cpu-small-map"),
     ] {
@@ -774,6 +847,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     };
     let map_reacher = policies.pop().unwrap();
     let map_pointnav = policies.pop().unwrap();
+    let map_explore = policies.pop().unwrap();
     let out = eval("e2e-rl,2rl,hlpo,hlpo-map-rl", &policies);
     assert!(
         out.status.success(),
@@ -807,6 +881,22 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(rows["agent"], "hlpo-mapcrop", "{rows}");
     assert_eq!(rows["episodes"], 3, "{rows}");
+    // 2RL with the map-reading Explore and GoalReacher.
+    let out = eval(
+        "2rl-mapcrop",
+        &[
+            map_explore.replacen("explore=", "explore-map=", 1),
+            with_map[2].clone(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rows["agent"], "2rl-mapcrop", "{rows}");
+    assert_eq!(rows["episodes"], 3, "{rows}");
     let all = [
         with_map.to_vec(),
         vec![policies[0].clone(), policies[2].clone()],
@@ -837,14 +927,18 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     for (plain, want) in [
         (
             policies[0].replacen("pointnav=", "pointnav-map=", 1),
-            "is a pointnav that reads its own map, but that run's preset cpu-small has no map input",
+            "is the pointnav skill reading its own map, but that run's preset cpu-small has no map input",
         ),
         (
             policies[2].replacen("reacher=", "reacher-map=", 1),
-            "is a reacher that reads its own map, but that run's preset cpu-small has no map input",
+            "is the reacher skill reading its own map, but that run's preset cpu-small has no map input",
+        ),
+        (
+            policies[1].replacen("explore=", "explore-map=", 1),
+            "is the explore skill reading its own map, but that run's preset cpu-small has no map input",
         ),
     ] {
-        let out = eval("hlpo-mapcrop", &[plain]);
+        let out = eval("hlpo-mapcrop,2rl-mapcrop", &[plain]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(want), "{err}");
     }
@@ -923,7 +1017,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     );
     assert_eq!(
         scene::checksums::listed_runs(&shipped, "cpu-small-map").unwrap(),
-        ["pointnav", "reacher"]
+        ["explore", "pointnav", "reacher"]
     );
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
     let eval = |models: &Path, agents: &str, out: &Path| {
@@ -949,7 +1043,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     // No --policy: the shipped skills, named with their digests in results.md.
     let out = eval(
         &shipped,
-        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop,hlpo-map-rl-mapcrop",
+        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop,hlpo-map-rl-mapcrop,2rl-mapcrop",
         &dir.path().join("eval"),
     );
     assert!(
@@ -975,6 +1069,11 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
             "pointnav-map",
             "cpu-small-map/pointnav",
             "depth + own-map crop 40 × 30; point goal",
+        ),
+        (
+            "explore-map",
+            "cpu-small-map/explore",
+            "depth + own-map crop 40 × 30; GPS + compass",
         ),
         (
             "reacher-map",
