@@ -192,7 +192,13 @@ impl Shared {
 
     /// Records where the agent stands (`reached`), once per 0.1 m moved.
     pub fn note_position(&mut self, pose: MapPose) {
-        note_position(&mut self.reached, pose);
+        if self
+            .reached
+            .last()
+            .is_none_or(|q| (q[0] - pose.a).hypot(q[1] - pose.b) > 0.1)
+        {
+            self.reached.push(pose.at());
+        }
     }
 
     /// Whether Explore still goes to the frontier cell at `p`: inside
@@ -397,16 +403,6 @@ impl Skill for Explore {
             Some(p) => SkillStep::Act(s.drive(&p, input.pose, input.turn)),
             None => SkillStep::Done(Outcome::Failed("no frontier reachable".into())),
         }
-    }
-}
-
-/// Appends `pose` to `reached` when it is over 0.1 m from the last place.
-fn note_position(reached: &mut Vec<[f64; 2]>, pose: MapPose) {
-    if reached
-        .last()
-        .is_none_or(|q| (q[0] - pose.a).hypot(q[1] - pose.b) > 0.1)
-    {
-        reached.push(pose.at());
     }
 }
 

@@ -872,31 +872,27 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         policies[1].clone(),
         map_reacher.replacen("reacher=", "reacher-map=", 1),
     ];
-    let out = eval("hlpo-mapcrop", &with_map);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(rows["agent"], "hlpo-mapcrop", "{rows}");
-    assert_eq!(rows["episodes"], 3, "{rows}");
+    // One agent's run: its single row, for all 3 episodes.
+    let one_agent = |agent: &str, policies: &[String]| {
+        let out = eval(agent, policies);
+        assert!(
+            out.status.success(),
+            "{agent}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let row: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(row["agent"], agent, "{row}");
+        assert_eq!(row["episodes"], 3, "{row}");
+    };
+    one_agent("hlpo-mapcrop", &with_map);
     // 2RL with the map-reading Explore and GoalReacher.
-    let out = eval(
+    one_agent(
         "2rl-mapcrop",
         &[
             map_explore.replacen("explore=", "explore-map=", 1),
             with_map[2].clone(),
         ],
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(rows["agent"], "2rl-mapcrop", "{rows}");
-    assert_eq!(rows["episodes"], 3, "{rows}");
     let all = [
         with_map.to_vec(),
         vec![policies[0].clone(), policies[2].clone()],
