@@ -34,7 +34,7 @@ case $set in
     ds=$out/rec/ds tag=rec- ;;
   *) echo "SET must be truth or reconstructed, not $set" >&2; exit 2 ;;
 esac
-agents=hlpo,hlpo-mapcrop,hlpo-map-rl,hlpo-map-rl-mapcrop,2rl,2rl-mapcrop,hlpo-map,hlpo-plan,planning
+agents=hlpo,hlpo-mapcrop,hlpo-map-rl,hlpo-map-rl-mapcrop,2rl,2rl-mapcrop,e2e-mapcrop,hlpo-map,hlpo-plan,planning
 for seed in $seeds; do
   semantic=gt
   [ "$seed" = 0 ] && semantic=gt,noisy

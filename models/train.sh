@@ -2,7 +2,7 @@
 # Reproduces the shipped skills (models/cpu-small/*, models/cpu-small-map/*)
 # byte for byte: the 6 training buildings (virtual seeds 2000-2005, 40
 # episodes each, split train) for the cpu-small skills and 30 more
-# (2020-2049) for the map-reading PointNav, GoalReacher and Explore, all disjoint
+# (2020-2049) for the map-reading PointNav, GoalReacher, Explore and E2E, all disjoint
 # from Table 1's held-out buildings 1-5, the validation buildings
 # 2012-2015 and the statistic's 1000-1059; then each skill with `hlpo train` (2 DD-PPO
 # workers as 2 processes, seed 0: the bytes 2 worker threads write, in
@@ -39,7 +39,8 @@ train cpu-small pointnav train --steps 800000 --teacher-coef 1 --teacher-steps 4
 train cpu-small-map pointnav train30 --steps 1600000 --teacher-coef 1 --teacher-steps 400000
 train cpu-small-map reacher train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
 train cpu-small-map explore train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
-for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav cpu-small-map/reacher cpu-small-map/explore; do
+train cpu-small-map e2e train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
+for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav cpu-small-map/reacher cpu-small-map/explore cpu-small-map/e2e; do
   mkdir -p "$out/$run"
   for f in config.json model.bpk curves.png; do
     cp "$work/runs/$run/$f" "$out/$run/$f"

@@ -52,6 +52,18 @@ pub fn trained_sensors() -> SensorSuite {
 pub const TRAINED_WIDTH: usize = 128;
 pub const TRAINED_HEIGHT: usize = 96;
 
+/// `trained_sensors` rendering only what a map-keeping agent reads: every
+/// `stride`-th pixel (its map) and the resamples at `sizes` (its
+/// policies'), the same pixels a full frame gives them.
+pub fn trained_sensors_for(sizes: &[[usize; 2]], stride: usize) -> SensorSuite {
+    let mut s = trained_sensors();
+    for cam in s.cameras_mut() {
+        cam.resampled_to = sizes.to_vec();
+        cam.stride = stride;
+    }
+    s
+}
+
 /// Trained policies by skill name (pointnav, explore, reacher, e2e).
 pub type Policies = BTreeMap<String, Arc<dyn TrainedPolicy>>;
 

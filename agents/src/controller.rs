@@ -19,7 +19,7 @@
 //! exploration over the whole map, then GoalReacher. Every decision is
 //! logged (`Agent::decisions`).
 
-use crate::agent::{trained_sensors, Agent, Policies};
+use crate::agent::{trained_sensors_for, Agent, Policies};
 use crate::mapping::MapPose;
 use crate::skills::{
     Explore, GoalReacher, HlpoParams, Outcome, PointNav, Shared, Skill, SkillInput, SkillStep,
@@ -323,28 +323,23 @@ impl Agent for Hlpo {
         // trained skills their own resample of the frame: only those are
         // rendered (the same pixels a full frame gives them).
         let stride = self.shared.params.map.stride.max(1);
-        let mut s = match &self.policies {
+        match &self.policies {
             Some((policies, _, _)) => {
-                let mut s = trained_sensors();
                 let mut sizes: Vec<[usize; 2]> =
                     policies.values().map(|p| p.input_size()).collect();
                 sizes.sort_unstable();
                 sizes.dedup();
-                for cam in s.cameras_mut() {
-                    cam.resampled_to = sizes.clone();
-                }
-                s
+                trained_sensors_for(&sizes, stride)
             }
             None => {
                 let mut s = SensorSuite::objectnav(128, 96, 0.88);
                 s.rgb = None;
+                for cam in s.cameras_mut() {
+                    cam.stride = stride;
+                }
                 s
             }
-        };
-        for cam in s.cameras_mut() {
-            cam.stride = stride;
         }
-        s
     }
 
     fn decisions(&mut self) -> Vec<String> {

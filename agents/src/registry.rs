@@ -119,6 +119,12 @@ pub const REGISTRY: &[AgentEntry] = &[
         policies: &["e2e"],
         build: |seed, episode, ctx| ctx.policies["e2e"].clone().into_agent(seed, episode),
     },
+    AgentEntry {
+        name: "e2e-mapcrop",
+        about: "the end-to-end RL baseline reading a crop of its own map and the goal mask (a named variant, not the paper's inputs)",
+        policies: &["e2e-map"],
+        build: |seed, episode, ctx| ctx.policies["e2e-map"].clone().into_agent(seed, episode),
+    },
 ];
 
 /// The registry's entry for `name`.
@@ -160,9 +166,10 @@ pub fn policies_needed(name: &str) -> &'static [&'static str] {
     entry(name).map_or(&[], |e| e.policies)
 }
 
-/// The skill a policy key plays: `pointnav-map`, `explore-map` and
-/// `reacher-map` (skills that also read a crop of their own map) are a
-/// `pointnav`, an `explore` and a `reacher`; the other keys are skill names.
+/// The skill a policy key plays: `pointnav-map`, `explore-map`,
+/// `reacher-map` and `e2e-map` (skills that also read a crop of their own
+/// map) are a `pointnav`, an `explore`, a `reacher` and an `e2e`; the other
+/// keys are skill names.
 pub fn policy_skill(key: &str) -> &str {
     key.strip_suffix("-map").unwrap_or(key)
 }
@@ -215,6 +222,10 @@ pub const SHIPPED: &[ShippedRun] = &[
     },
     ShippedRun {
         key: "reacher-map",
+        preset: "cpu-small-map",
+    },
+    ShippedRun {
+        key: "e2e-map",
         preset: "cpu-small-map",
     },
 ];

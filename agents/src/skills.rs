@@ -418,7 +418,8 @@ pub fn turn_after_bump(bumps: usize) -> Action {
 }
 
 /// The classical frontier explorer (Explore over the whole map, the
-/// Planning baseline's phase) as the teacher of a trained Explore. It is
+/// Planning baseline's phase) as the teacher of a trained Explore, and of
+/// a map-reading E2E until its map shows the goal. It is
 /// stepped on every frame, as the controller steps it (collision marks,
 /// where the agent stood, its plan kept for `replan_every` steps, the turn
 /// after a bump), on the map it is lent, whatever action is then taken; so
@@ -428,6 +429,8 @@ pub fn turn_after_bump(bumps: usize) -> Action {
 pub struct FrontierTeacher {
     shared: Shared,
     explore: Explore,
+    /// Left turns still to make before exploring (`looking_around`).
+    spin: usize,
     bumps: usize,
     next: Action,
 }
@@ -445,6 +448,7 @@ impl Default for FrontierTeacher {
         FrontierTeacher {
             shared: Shared::new(params),
             explore: Explore::everywhere(),
+            spin: 0,
             bumps: 0,
             next: Action::Stop,
         }
@@ -452,6 +456,17 @@ impl Default for FrontierTeacher {
 }
 
 impl FrontierTeacher {
+    /// The explorer after the controller's look around (a full turn of
+    /// `turn`-radian left turns), as the Planning baseline begins an
+    /// ObjectNav episode: without it a start facing a wall sees no
+    /// frontier beyond where it stands, and the answer is stop.
+    pub fn looking_around(turn: f64) -> FrontierTeacher {
+        FrontierTeacher {
+            spin: (std::f64::consts::TAU / turn).round() as usize,
+            ..FrontierTeacher::default()
+        }
+    }
+
     /// After the frame `input.obs` went onto `map` at `input.pose`
     /// (`bumped`: the move that led there was a blocked forward, already
     /// marked): what the frontier explorer does next.
@@ -463,9 +478,14 @@ impl FrontierTeacher {
             self.bumps += 1;
         }
         s.note_position(input.pose);
-        let mut a = match self.explore.step(s, input) {
-            SkillStep::Act(a) => a,
-            SkillStep::Done(_) => Action::Stop,
+        let mut a = if self.spin > 0 {
+            self.spin -= 1;
+            Action::TurnLeft
+        } else {
+            match self.explore.step(s, input) {
+                SkillStep::Act(a) => a,
+                SkillStep::Done(_) => Action::Stop,
+            }
         };
         if bumped && a == Action::MoveForward {
             a = turn_after_bump(self.bumps);

@@ -7,9 +7,11 @@ use crate::nets::{Inputs, Policy};
 use crate::presets::{Preset, Skill};
 use crate::tasks::TaskParams;
 use crate::train::TrainConfig;
-use agents::agent::{trained_sensors, Agent, TrainedPolicy, TRAINED_HEIGHT, TRAINED_WIDTH};
-use agents::mapping::MapPose;
-use agents::skills::{Outcome, Shared, SkillInput, SkillStep};
+use agents::agent::{
+    trained_sensors, trained_sensors_for, Agent, TrainedPolicy, TRAINED_HEIGHT, TRAINED_WIDTH,
+};
+use agents::mapping::{AgentMap, MapPose};
+use agents::skills::{HlpoParams, Outcome, Shared, SkillInput, SkillStep};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use scene::rng::SplitMix64;
@@ -241,36 +243,81 @@ pub fn point_goal(pose: MapPose, target: [f64; 2]) -> [f32; 3] {
     [ahead.hypot(left) as f32, phi.cos() as f32, phi.sin() as f32]
 }
 
-/// The E2E ObjectNav baseline: one trained policy from start to stop.
+/// The E2E ObjectNav baseline: one trained policy from start to stop. A
+/// map-reading one (`cpu-small-map`, agent `e2e-mapcrop`) keeps its own
+/// map as the controller keeps its own (the same parameters, collision
+/// marks from blocked forwards, the goal cells of its goal mask) and reads
+/// its crop with the mapped goal cells on the goal plane.
 pub struct E2eRl {
     runner: PolicyRunner,
+    map: Option<AgentMap>,
+    /// The last pose and action (a forward that did not move marks the way
+    /// ahead blocked).
+    last: Option<(MapPose, Action)>,
 }
 
 impl E2eRl {
     pub fn new(policy: Arc<LoadedPolicy>, seed: u64, episode: &str) -> E2eRl {
+        let map = policy
+            .preset
+            .image
+            .map
+            .then(|| AgentMap::new(HlpoParams::default().map));
         E2eRl {
             runner: PolicyRunner::new(policy, seed, episode),
+            map,
+            last: None,
         }
     }
 }
 
 impl Agent for E2eRl {
     fn name(&self) -> &str {
-        "e2e-rl"
+        if self.map.is_some() {
+            "e2e-mapcrop"
+        } else {
+            "e2e-rl"
+        }
     }
     fn sensors(&self) -> SensorSuite {
-        trained_sensors()
+        if self.map.is_some() {
+            let size = self.runner.policy.input_size();
+            trained_sensors_for(&[size], HlpoParams::default().map.stride.max(1))
+        } else {
+            trained_sensors()
+        }
     }
     fn act(&mut self, env: &Env, obs: &Observation) -> Action {
         let v = gps_compass(obs);
-        self.runner.act(
+        let pose = MapPose::from_obs(obs);
+        let mut crop = Vec::new();
+        if let Some(map) = &mut self.map {
+            if let Some(prev) = agents::mapping::blocked_forward(self.last, pose) {
+                map.mark_blocked(prev);
+            }
+            if let Some(spec) = &env.config.sensors.depth {
+                map.update(obs, spec, spec.camera.position[1], pose);
+            }
+            let net = &self.runner.policy.preset.net;
+            crate::mapcrop::map_crop(
+                map,
+                pose,
+                crate::mapcrop::CropGoal::MappedCells,
+                net.width,
+                net.height,
+                &mut crop,
+            );
+        }
+        let a = self.runner.act(
             obs,
             TRAINED_WIDTH,
             TRAINED_HEIGHT,
             &v,
-            &[],
+            &crop,
             &env.episode.object_category,
-        )
+        );
+        self.last = Some((pose, a));
+        a
     }
 }
 

@@ -121,23 +121,17 @@ fn vector_inputs(skill: Skill) -> usize {
     }
 }
 
-/// Preset `name` for `skill`, or why there is none: `cpu-small-map` is
-/// not E2E's (its crop's goal plane draws the point goal, the mapped goal
-/// cells or, for Explore, nothing: the frontier is where free meets
-/// unknown; E2E's goal is a category the map cannot show).
+/// Preset `name` for `skill`, or why there is none.
 pub fn preset_for(name: &str, skill: Skill) -> Result<Preset, String> {
-    if name == "cpu-small-map" && skill == Skill::E2e {
-        return Err(format!(
-            "preset cpu-small-map is for pointnav, explore and reacher (its map crop draws the point goal, the mapped goal or the frontier), not {}",
-            skill.name()
-        ));
-    }
     preset(name, skill).ok_or_else(|| format!("unknown preset {name:?} ({})", PRESETS.join(", ")))
 }
 
 /// `cpu-small-depth` and `cpu-small-map` are `cpu-small` without RGB (the
 /// virtual buildings' flat colours are not a reconstruction's), the
-/// second with the map crop.
+/// second with the map crop. The crop's goal plane draws the point goal
+/// (PointNav), the mapped goal cells (GoalReacher, E2E) or nothing
+/// (Explore: the frontier is where free meets unknown); a map-reading E2E
+/// also reads the goal mask its map's goal cells come from.
 pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
     let (paper, no_rgb, map) = match name {
         "paper" => (true, false, false),
@@ -157,6 +151,7 @@ pub fn preset(name: &str, skill: Skill) -> Option<Preset> {
     };
     image.map = map;
     image.rgb &= !no_rgb;
+    image.goal_mask |= map && skill == Skill::E2e;
     let channels = image.rgb as usize * 3
         + image.depth as usize
         + image.goal_mask as usize
@@ -210,7 +205,7 @@ mod tests {
     use crate::tasks::TaskParams;
 
     #[test]
-    fn a_map_reading_explore_covers_an_objectnav_episode_and_e2e_has_no_map_preset() {
+    fn a_map_reading_explore_covers_an_objectnav_episode() {
         let plain = preset_for("cpu-small", Skill::Explore).unwrap();
         let map = preset_for("cpu-small-map", Skill::Explore).unwrap();
         // Depth and the crop's three planes; no RGB (cpu-small-map).
@@ -224,7 +219,33 @@ mod tests {
         let t = TaskParams::for_preset(&pointnav);
         assert_eq!(t.explore_budget, 120);
         assert!(t.agent_map);
-        let err = preset_for("cpu-small-map", Skill::E2e).unwrap_err();
-        assert!(err.contains("not e2e"), "{err}");
+    }
+
+    #[test]
+    fn a_map_reading_e2e_reads_depth_the_goal_mask_and_the_crop() {
+        let plain = preset_for("cpu-small", Skill::E2e).unwrap();
+        let map = preset_for("cpu-small-map", Skill::E2e).unwrap();
+        // RGBD for the paper's; depth, goal mask and three crop planes.
+        assert_eq!((plain.net.channels, map.net.channels), (4, 5));
+        assert!(map.image.goal_mask && map.image.map && !map.image.rgb);
+        assert_eq!(map.net.categories, plain.net.categories);
+        assert_eq!(
+            map.inputs(),
+            "depth + goal mask + own-map crop 40 × 30; GPS + compass, goal category"
+        );
+        // An ObjectNav episode's task, with the map kept and a tenth of
+        // Explore's reward for the floor it uncovers before the goal.
+        let t = TaskParams::for_preset(&map);
+        assert_eq!(
+            (t.max_steps, t.agent_map, t.coverage_reward),
+            (500, true, 0.1)
+        );
+        assert_eq!(TaskParams::for_preset(&plain).coverage_reward, 0.0);
+        assert_eq!(
+            TaskParams::for_preset(&preset_for("cpu-small-map", Skill::Explore).unwrap())
+                .coverage_reward,
+            0.0
+        );
+        assert!(crate::tasks::has_teacher(Skill::E2e, true));
     }
 }

@@ -12,7 +12,8 @@
 //!   there); reward −Δdistance to
 //!   the nearest view point, +2.5 on success, −0.01 per step.
 //! - E2E ObjectNav: the dataset's episodes as they are, with the
-//!   GoalReacher reward.
+//!   GoalReacher reward; a map-reading E2E also earns `coverage_reward`
+//!   per m² of floor newly seen until its map holds a goal cell.
 //!
 //! Every environment owns its generator, keyed by seed, worker and index,
 //! and its whole state can be saved and restored (`TaskState`), so a
@@ -48,6 +49,18 @@ pub struct TaskParams {
     /// a crop of it: `ImageInputs::map`). Left out of the JSON when off.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub agent_map: bool,
+    /// Reward per m² of navigable floor newly seen while the agent's map
+    /// holds no goal cell (a map-reading E2E; 0: none). Without it the
+    /// ObjectNav reward pays nothing for exploring (−Δgeodesic is negative
+    /// as often as not on the way to an unseen goal) and an early stop
+    /// costs nothing, so the policy learns to stop. Left out of the JSON
+    /// when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub coverage_reward: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl TaskParams {
@@ -73,6 +86,13 @@ impl TaskParams {
         let map = preset.image.map;
         TaskParams {
             agent_map: map,
+            // Explore's own reward is 1 per m²; a tenth keeps a building's
+            // ~40 m² worth about the goal's progress and success (~10).
+            coverage_reward: if map && preset.skill == Skill::E2e {
+                0.1
+            } else {
+                0.0
+            },
             explore_budget: if map && preset.skill == Skill::Explore {
                 base.max_steps
             } else {
@@ -95,6 +115,7 @@ impl TaskParams {
             curriculum_start: 2.5,
             curriculum_steps: 200_000,
             agent_map: false,
+            coverage_reward: 0.0,
         };
         match skill {
             Skill::PointNav | Skill::Explore => base,
@@ -249,7 +270,8 @@ pub struct TaskEnv {
     /// The agent's own map of this episode (`TaskParams::agent_map`) and
     /// the episode's actions.
     map: Option<AgentMap>,
-    /// A map-keeping Explore's teacher, kept up to date frame by frame.
+    /// A map-keeping Explore's or E2E's frontier explorer on the episode's
+    /// map, kept up to date frame by frame.
     frontier: Option<agents::skills::FrontierTeacher>,
     /// The pose of the frame last put on the map.
     mapped_pose: Option<MapPose>,
@@ -352,7 +374,8 @@ pub fn nearest_goal_object(episode: &Episode, from: [f64; 3]) -> Option<[f64; 3]
 
 /// Whether the skill's task has a teacher: the oracle down its goal field,
 /// or for an Explore that keeps the agent's map (`agent_map`) the
-/// classical frontier explorer on that map (a plain Explore has neither).
+/// classical frontier explorer on that map (a plain Explore has neither;
+/// a map-keeping E2E has that explorer, then the oracle).
 pub fn has_teacher(skill: Skill, agent_map: bool) -> bool {
     match skill {
         Skill::Explore => agent_map,
@@ -404,12 +427,18 @@ impl TaskEnv {
         Ok(t)
     }
 
-    /// Explore's seen-area bitset for a new episode (empty for the other
-    /// skills), with the first frame's floor marked.
+    /// Whether the task keeps the seen floor area (Explore's reward, a
+    /// map-reading E2E's coverage term).
+    fn tracks_seen(skill: Skill, params: &TaskParams) -> bool {
+        skill == Skill::Explore || params.coverage_reward > 0.0
+    }
+
+    /// The seen-area bitset for a new episode (empty where the task keeps
+    /// none), with the first frame's floor marked.
     fn start_seen(&mut self, first: &Observation) {
         self.seen.clear();
         self.seen_cells = 0;
-        if self.skill == Skill::Explore {
+        if TaskEnv::tracks_seen(self.skill, &self.params) {
             let nav = &self.data.scenes[self.scene].nav;
             self.seen = vec![0; (nav.width * nav.height).div_ceil(64)];
             self.mark_seen(first);
@@ -429,8 +458,12 @@ impl TaskEnv {
             .params
             .agent_map
             .then(|| AgentMap::new(training_map_params()));
-        self.frontier = (self.map.is_some() && self.skill == Skill::Explore)
-            .then(agents::skills::FrontierTeacher::default);
+        let turn = self.config.turn_deg.to_radians();
+        self.frontier = match (&self.map, self.skill) {
+            (Some(_), Skill::Explore) => Some(agents::skills::FrontierTeacher::default()),
+            (Some(_), Skill::E2e) => Some(agents::skills::FrontierTeacher::looking_around(turn)),
+            _ => None,
+        };
         self.map_frame(first, None);
     }
 
@@ -477,13 +510,19 @@ impl TaskEnv {
     /// The teacher's action from the current state: the privileged oracle
     /// down the task's own goal field (point goal, or the nearest view
     /// point for GoalReacher and E2E); for a map-keeping Explore the
-    /// frontier explorer on the agent's own map; a plain Explore has none.
+    /// frontier explorer on the agent's own map; for a map-keeping E2E that
+    /// explorer (after a look around) until its map holds a goal cell, then
+    /// the oracle: the Planning baseline with a perfect reacher, never
+    /// heading for a goal the network's map has not shown. A plain Explore
+    /// has none.
     pub fn teacher_action(&self) -> Option<Action> {
-        if self.skill == Skill::Explore {
-            return self.frontier.as_ref().map(|t| t.action());
+        let goal_mapped = self.map.as_ref().is_some_and(|m| !m.goal.is_empty());
+        match (&self.frontier, self.skill) {
+            (Some(explorer), Skill::Explore) => Some(explorer.action()),
+            (Some(explorer), Skill::E2e) if !goal_mapped => Some(explorer.action()),
+            (None, Skill::Explore) => None,
+            _ => Some(agents::classical::oracle_action(&self.env)),
         }
-        has_teacher(self.skill, self.params.agent_map)
-            .then(|| agents::classical::oracle_action(&self.env))
     }
 
     /// Applies `action`; returns the reward, and the finished episode's
@@ -507,6 +546,7 @@ impl TaskEnv {
 
     fn step_untimed(&mut self, action: Action) -> (f64, Option<EpisodeStats>, Observation) {
         let before = self.env.distance;
+        let goal_mapped = self.map.as_ref().is_some_and(|m| !m.goal.is_empty());
         self.env.step(action);
         self.prev_action = 1 + action as i64;
         let mut obs = self.observe_timed();
@@ -522,6 +562,13 @@ impl TaskEnv {
                 reward += new as f64 * cell * cell;
             }
             _ => {
+                if self.params.coverage_reward > 0.0 {
+                    let cell = self.data.scenes[self.scene].nav.cell;
+                    let new = self.mark_seen(&obs);
+                    if !goal_mapped {
+                        reward += self.params.coverage_reward * new as f64 * cell * cell;
+                    }
+                }
                 if before.is_finite() && self.env.distance.is_finite() {
                     reward += before - self.env.distance;
                 }
@@ -697,7 +744,7 @@ impl TaskEnv {
             }
         };
         let cells = scene_arc.nav.width * scene_arc.nav.height;
-        if skill == Skill::Explore && s.seen.len() != cells.div_ceil(64) {
+        if TaskEnv::tracks_seen(skill, &params) && s.seen.len() != cells.div_ceil(64) {
             return Err(format!(
                 "seen-area bitset of {} words, the scene needs {}",
                 s.seen.len(),

@@ -404,6 +404,81 @@ fn the_frontier_teacher_of_a_map_reading_explore_uncovers_the_building() {
 }
 
 #[test]
+fn the_teacher_of_a_map_reading_e2e_explores_then_finds_the_goal() {
+    // Building 3's ObjectNav episodes as they are, each environment's own
+    // map: the teacher explores (the frontier explorer after a look
+    // around) until the map holds a goal cell, and only then follows the
+    // oracle, which would otherwise head for a goal the map-reading network
+    // has not seen.
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let agent = landmarks::body::Body::default();
+    let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::E2e).unwrap());
+    let p = small_preset("cpu-small-map", Skill::E2e);
+    let params = TaskParams::for_preset(&p);
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
+    let (mut successes, mut oracle_like, mut stops_far) = (0, 0, 0);
+    let episodes = 10;
+    for k in 0..episodes {
+        let rng = scene::rng::SplitMix64::keyed(k as u64, "e2e");
+        let mut env =
+            TaskEnv::new(Skill::E2e, params.clone(), sim.clone(), data.clone(), rng).unwrap();
+        let mut agreed = 0;
+        let mut steps = 0;
+        let (mut looked_around, mut mapped_early) = (0, false);
+        let stats = loop {
+            let a = env
+                .teacher_action()
+                .expect("a map-keeping E2E has a teacher");
+            agreed += (a == agents::classical::oracle_action(&env.env)) as usize;
+            // The look around: 12 turns of 30° while no goal is mapped.
+            let mapped = !env.agent_map().unwrap().goal.is_empty();
+            mapped_early |= mapped && steps < 12;
+            if steps == looked_around && !mapped && a == hlpo_rl::tasks::ACTIONS[2] {
+                looked_around += 1;
+            }
+            steps += 1;
+            if let (_, Some(stats), _) = env.step(a) {
+                break stats;
+            }
+        };
+        successes += stats.success as usize;
+        // A stop it made more than 1 m from every view point: a goal taken
+        // for reached that was not (the habitat rule wants 0.1 m).
+        stops_far += (stats.steps < params.max_steps && stats.distance_to_goal > 1.0) as usize;
+        oracle_like += (agreed == steps) as usize;
+        assert!(
+            looked_around >= 12 || mapped_early,
+            "episode {k}: {looked_around} turns first"
+        );
+    }
+    eprintln!("teacher: {successes} of {episodes} successes, {stops_far} stops far");
+    // The simulator's own success rule judges it; the Planning baseline
+    // scores 0.44 on Table 1's held-out buildings, a random walk 0.
+    assert!(successes >= 5, "{successes} of {episodes}");
+    assert!(stops_far <= 2, "{stops_far} stops far from the goal");
+    // It explores: not the oracle's shortest path in every episode.
+    assert!(
+        oracle_like < episodes,
+        "{oracle_like} episodes all the oracle's"
+    );
+    // The paper's E2E (no map) keeps the oracle.
+    let plain = small(Skill::E2e);
+    let params = TaskParams::for_preset(&plain);
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(
+        &plain,
+        &params,
+        agent.camera_height,
+    ));
+    let rng = scene::rng::SplitMix64::keyed(0, "e2e");
+    let env = TaskEnv::new(Skill::E2e, params, sim, data, rng).unwrap();
+    assert_eq!(
+        env.teacher_action(),
+        Some(agents::classical::oracle_action(&env.env))
+    );
+}
+
+#[test]
 fn the_teacher_term_pulls_the_policy_towards_the_teacher() {
     let dir = tempfile::tempdir().unwrap();
     let data = pointnav_data(dir.path());
@@ -442,9 +517,10 @@ fn config(skill: Skill, workers: usize, updates: u64) -> TrainConfig {
 fn config_for(preset: &str, skill: Skill, workers: usize, updates: u64) -> TrainConfig {
     let mut preset = small_preset(preset, skill);
     let per = (workers * preset.envs * preset.ppo.rollout) as u64;
-    if preset.image.map && skill == Skill::Explore {
+    if preset.image.map && matches!(skill, Skill::Explore | Skill::E2e) {
         // The frontier teacher on for the whole run: a resume must rebuild
-        // its state (plan, follower, where the agent stood) exactly too.
+        // its state (look around, plan, follower, where the agent stood)
+        // exactly too.
         preset.ppo.teacher_coef = 1.0;
         preset.ppo.teacher_steps = 1_000_000;
     }
@@ -461,16 +537,13 @@ fn config_for(preset: &str, skill: Skill, workers: usize, updates: u64) -> Train
 
 fn pointnav_data(dir: &Path) -> Arc<TaskData> {
     let ds = common::virtual_dataset(dir, &[4], 5);
-    Arc::new(
-        train::load_data(
-            &ds,
-            "val",
-            dir,
-            &landmarks::body::Body::default(),
-            Skill::PointNav,
-        )
-        .unwrap(),
-    )
+    skill_data(&ds, dir, Skill::PointNav)
+}
+
+/// `skill`'s training data from the dataset `ds` of the scenes in `dir`.
+fn skill_data(ds: &Path, dir: &Path, skill: Skill) -> Arc<TaskData> {
+    let agent = landmarks::body::Body::default();
+    Arc::new(train::load_data(ds, "val", dir, &agent, skill).unwrap())
 }
 
 #[test]
@@ -537,6 +610,11 @@ fn resume_continues_to_the_numbers_of_an_uninterrupted_run() {
         let folder = dir.path().join(format!("{preset}-{}", skill.name()));
         resumes_exactly(preset, skill, &folder, &data);
     }
+    // The ObjectNav episodes, the map and the teacher's look around.
+    let ds = dir.path().join("ds");
+    let e2e = skill_data(&ds, dir.path(), Skill::E2e);
+    let folder = dir.path().join("cpu-small-map-e2e");
+    resumes_exactly("cpu-small-map", Skill::E2e, &folder, &e2e);
 }
 
 fn resumes_exactly(preset: &str, skill: Skill, dir: &Path, data: &Arc<TaskData>) {
@@ -696,10 +774,6 @@ fn the_cli_names_unknown_skills_presets_devices_and_bad_teacher_terms() {
             "without --teacher-steps",
         ),
         (
-            vec!["train", "e2e", "--preset", "cpu-small-map"],
-            "preset cpu-small-map is for pointnav, explore and reacher",
-        ),
-        (
             vec!["train", "pointnav", "--dataset", "other", "--scenes", "s"],
             "--scenes with several --dataset",
         ),
@@ -794,6 +868,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         ("explore", "cpu-small-map"),
         ("pointnav", "cpu-small-map"),
         ("reacher", "cpu-small-map"),
+        ("e2e", "cpu-small-map"),
     ] {
         let run = dir.path().join(format!("run-{skill}-{preset}"));
         let out = std::process::Command::new(bin)
@@ -845,6 +920,7 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
         }
         cmd.output().unwrap()
     };
+    let map_e2e = policies.pop().unwrap();
     let map_reacher = policies.pop().unwrap();
     let map_pointnav = policies.pop().unwrap();
     let map_explore = policies.pop().unwrap();
@@ -893,6 +969,8 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
             with_map[2].clone(),
         ],
     );
+    // E2E keeping its own map (its crop and the goal mask).
+    one_agent("e2e-mapcrop", &[map_e2e.replacen("e2e=", "e2e-map=", 1)]);
     let all = [
         with_map.to_vec(),
         vec![policies[0].clone(), policies[2].clone()],
@@ -933,8 +1011,12 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
             policies[1].replacen("explore=", "explore-map=", 1),
             "is the explore skill reading its own map, but that run's preset cpu-small has no map input",
         ),
+        (
+            policies[3].replacen("e2e=", "e2e-map=", 1),
+            "is the e2e skill reading its own map, but that run's preset cpu-small has no map input",
+        ),
     ] {
-        let out = eval("hlpo-mapcrop,2rl-mapcrop", &[plain]);
+        let out = eval("hlpo-mapcrop,2rl-mapcrop,e2e-mapcrop", &[plain]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(want), "{err}");
     }
@@ -1013,7 +1095,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     );
     assert_eq!(
         scene::checksums::listed_runs(&shipped, "cpu-small-map").unwrap(),
-        ["explore", "pointnav", "reacher"]
+        ["e2e", "explore", "pointnav", "reacher"]
     );
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
     let eval = |models: &Path, agents: &str, out: &Path| {
@@ -1039,7 +1121,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     // No --policy: the shipped skills, named with their digests in results.md.
     let out = eval(
         &shipped,
-        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop,hlpo-map-rl-mapcrop,2rl-mapcrop",
+        "hlpo,2rl,hlpo-map-rl,hlpo-mapcrop,hlpo-map-rl-mapcrop,2rl-mapcrop,e2e-mapcrop",
         &dir.path().join("eval"),
     );
     assert!(
@@ -1076,6 +1158,11 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
             "cpu-small-map/reacher",
             "depth + goal mask + own-map crop 32 × 24; GPS + compass",
         ),
+        (
+            "e2e-map",
+            "cpu-small-map/e2e",
+            "depth + goal mask + own-map crop 40 × 30; GPS + compass, goal category",
+        ),
     ] {
         let sha = &sums[&format!("{dir}/model.bpk")];
         let preset = dir.split('/').next().unwrap();
@@ -1086,7 +1173,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
             "{md}"
         );
     }
-    // E2E is not shipped: it still needs --policy.
+    // The paper-input E2E is not shipped: it still needs --policy.
     let out = eval(&shipped, "e2e-rl", &dir.path().join("e2e"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
