@@ -302,7 +302,7 @@ fn the_oracle_teacher_drives_pointnav_and_goal_reacher_episodes_to_success() {
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
     let agent = landmarks::body::Body::default();
     for skill in [Skill::PointNav, Skill::Reacher, Skill::Explore] {
-        let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, skill).unwrap());
+        let data = skill_data(&ds, dir.path(), skill);
         let p = small(skill);
         let params = TaskParams::for_skill(skill);
         let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
@@ -339,7 +339,7 @@ fn the_frontier_teacher_of_a_map_reading_explore_uncovers_the_building() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
     let agent = landmarks::body::Body::default();
-    let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::Explore).unwrap());
+    let data = skill_data(&ds, dir.path(), Skill::Explore);
     let p = small_preset("cpu-small-map", Skill::Explore);
     assert_eq!(TaskParams::for_preset(&p).explore_budget, 500);
     // A shorter episode than the 500 steps: in this small building random
@@ -413,7 +413,7 @@ fn the_teacher_of_a_map_reading_e2e_explores_then_finds_the_goal() {
     let dir = tempfile::tempdir().unwrap();
     let ds = common::virtual_dataset(dir.path(), &[3], 20);
     let agent = landmarks::body::Body::default();
-    let data = Arc::new(train::load_data(&ds, "val", dir.path(), &agent, Skill::E2e).unwrap());
+    let data = skill_data(&ds, dir.path(), Skill::E2e);
     let p = small_preset("cpu-small-map", Skill::E2e);
     let params = TaskParams::for_preset(&p);
     let sim = Arc::new(hlpo_rl::tasks::sim_config(&p, &params, agent.camera_height));
