@@ -391,16 +391,18 @@ fn the_frontier_teacher_of_a_map_reading_explore_uncovers_the_building() {
         "{taught:?} against {random:?}"
     );
     // A plain Explore (no map) still has none.
-    let plain = small(Skill::Explore);
-    let params = TaskParams::for_preset(&plain);
-    let sim = Arc::new(hlpo_rl::tasks::sim_config(
-        &plain,
-        &params,
-        agent.camera_height,
-    ));
-    let rng = scene::rng::SplitMix64::keyed(0, "explore");
-    let env = TaskEnv::new(Skill::Explore, params, sim, data, rng).unwrap();
+    let env = paper_input_env(Skill::Explore, data, agent.camera_height);
     assert!(env.teacher_action().is_none());
+}
+
+/// The first environment of `skill`'s task for the paper's inputs
+/// (`cpu-small`, no map) on `data`.
+fn paper_input_env(skill: Skill, data: Arc<TaskData>, camera_height: f64) -> TaskEnv {
+    let plain = small(skill);
+    let params = TaskParams::for_preset(&plain);
+    let sim = Arc::new(hlpo_rl::tasks::sim_config(&plain, &params, camera_height));
+    let rng = scene::rng::SplitMix64::keyed(0, skill.name());
+    TaskEnv::new(skill, params, sim, data, rng).unwrap()
 }
 
 #[test]
@@ -463,15 +465,7 @@ fn the_teacher_of_a_map_reading_e2e_explores_then_finds_the_goal() {
         "{oracle_like} episodes all the oracle's"
     );
     // The paper's E2E (no map) keeps the oracle.
-    let plain = small(Skill::E2e);
-    let params = TaskParams::for_preset(&plain);
-    let sim = Arc::new(hlpo_rl::tasks::sim_config(
-        &plain,
-        &params,
-        agent.camera_height,
-    ));
-    let rng = scene::rng::SplitMix64::keyed(0, "e2e");
-    let env = TaskEnv::new(Skill::E2e, params, sim, data, rng).unwrap();
+    let env = paper_input_env(Skill::E2e, data, agent.camera_height);
     assert_eq!(
         env.teacher_action(),
         Some(agents::classical::oracle_action(&env.env))
