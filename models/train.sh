@@ -1,5 +1,6 @@
 #!/bin/sh
-# Reproduces the shipped skills (models/cpu-small/*, models/cpu-small-map/*)
+# Reproduces the shipped skills (models/cpu-small/*, models/cpu-small-map/*;
+# the segmenter is train_segmenter.sh's)
 # byte for byte: the 6 training buildings (virtual seeds 2000-2005, 40
 # episodes each, split train) for the cpu-small skills and 30 more
 # (2020-2049) for the map-reading PointNav, GoalReacher, Explore and E2E, all disjoint
@@ -46,6 +47,5 @@ for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/
     cp "$work/runs/$run/$f" "$out/$run/$f"
   done
 done
-(cd "$out" && sha256sum cpu-small/*/config.json cpu-small/*/model.bpk cpu-small/*/curves.png \
-  cpu-small-map/*/config.json cpu-small-map/*/model.bpk cpu-small-map/*/curves.png > SHA256SUMS)
+sh "$here/sha256sums.sh" "$out"
 echo "shipped skills written to $out (SHA256SUMS)"

@@ -230,16 +230,22 @@ pub fn results_markdown(rows: &[Summary]) -> String {
         })
     };
     let episodes = rows.first().map_or(0, |r| r.episodes);
-    // A learned column only where a segmenter ran (tables without one keep
-    // their bytes).
+    // A learned column only where a segmenter ran, and then a noisy one
+    // only where the noise model ran too (tables without a learned column
+    // keep their bytes, an empty noisy column included).
     let learned = rows.iter().any(|r| r.semantic == "learned");
+    let noisy = rows.iter().any(|r| r.semantic == "noisy");
     let columns: Vec<(&str, &str)> = [
         ("gt", "GT semantic"),
         ("learned", "Learned semantic"),
         ("noisy", "Noisy semantic"),
     ]
     .into_iter()
-    .filter(|(m, _)| *m != "learned" || learned)
+    .filter(|(m, _)| match *m {
+        "learned" => learned,
+        "noisy" => noisy || !learned,
+        _ => true,
+    })
     .collect();
     let mut s = format!(
         "# Results\n\n{episodes} episodes per row. Success / SoftSPL / SPL (habitat-lab's definitions).\n\n| Method |"

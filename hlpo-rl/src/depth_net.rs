@@ -157,9 +157,12 @@ fn estimate_frame(cfg: &DepthConfig, net: &PlainUNet, rgb: &[[u8; 3]]) -> Vec<f3
     let (w, h) = (cfg.network.width, cfg.network.height);
     let (a, b) = cfg.log_range();
     let u = net.logits(normalised(rgb, w, h));
-    u.v.iter()
-        .map(|&u| (a + b / (1.0 + (-u).exp())).exp())
-        .collect()
+    let metres =
+        u.v.iter()
+            .map(|&u| (a + b / (1.0 + (-u).exp())).exp())
+            .collect();
+    u.recycle();
+    metres
 }
 
 /// Trains on `train`, scoring `held_out` after every epoch, into `out`

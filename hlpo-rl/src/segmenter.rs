@@ -882,6 +882,13 @@ pub(crate) fn load_run<C>(
     Ok((cfg, net))
 }
 
+/// The shipped segmenter's goal classes count only at this softmax
+/// probability or more: chosen on the validation buildings (truth
+/// 2014–2015, reconstructed 2012–2013, 84 episodes, five agents; 136 of
+/// 420 successes against 77 at the arg max; BENCHMARKS.md), never on the
+/// test buildings.
+pub const SHIPPED_MIN_CONFIDENCE: f32 = 0.8;
+
 /// A trained segmenter at evaluation (the plain forward pass).
 pub struct LoadedSegmenter {
     pub run: SegmenterRun,
@@ -901,6 +908,27 @@ impl LoadedSegmenter {
             net,
             min_confidence: 0.0,
         })
+    }
+
+    /// The segmenter a models folder ships (`sim::segment::SHIPPED_DIR`), its
+    /// `config.json` and `model.bpk` checked against the folder's
+    /// `SHA256SUMS` first, at the confidence chosen for it
+    /// (`SHIPPED_MIN_CONFIDENCE`); with `model.bpk`'s SHA-256. `Ok(None)`
+    /// when the manifest lists no segmenter.
+    pub fn load_shipped(models: &Path) -> Result<Option<(LoadedSegmenter, String)>, String> {
+        if !sim::segment::ships_segmenter(models)? {
+            return Ok(None);
+        }
+        let files = [
+            format!("{}/config.json", sim::segment::SHIPPED_DIR),
+            format!("{}/model.bpk", sim::segment::SHIPPED_DIR),
+        ];
+        let names: Vec<&str> = files.iter().map(String::as_str).collect();
+        let mut checked = scene::checksums::verify(models, &names)?;
+        let (_, model_sha256) = checked.pop().expect("model.bpk was checked last");
+        let seg = LoadedSegmenter::load(&models.join(sim::segment::SHIPPED_DIR))?
+            .with_min_confidence(SHIPPED_MIN_CONFIDENCE)?;
+        Ok(Some((seg, model_sha256)))
     }
 
     /// Goal categories only where the network's probability is at least

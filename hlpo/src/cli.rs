@@ -80,10 +80,15 @@ struct PipelineArgs {
     #[arg(long)]
     no_shipped: bool,
     /// A segmenter for the learned semantic column (a `hlpo train
-    /// segmenter` run folder, or MODEL.onnx with MODEL.json beside it):
-    /// the evaluation runs GT, learned and noisy semantics.
+    /// segmenter` run folder, or MODEL.onnx with MODEL.json beside it);
+    /// default: the models folder's shipped one, at p ≥ 0.8.
     #[arg(long)]
     segmenter: Option<PathBuf>,
+    /// The evaluation's semantic columns, comma-separated (gt, learned,
+    /// noisy; hlpo eval --semantic); default: gt,learned with a segmenter
+    /// (given or shipped), else gt,noisy.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    semantic: Option<Vec<SemanticArg>>,
     /// With a `hlpo train segmenter` run: its goal classes only at this
     /// softmax probability or more (hlpo eval --segmenter-confidence).
     #[arg(long)]
@@ -336,12 +341,14 @@ struct EvalArgs {
     noise_confusion: f64,
     /// The segmenter of `--semantic learned`: a `hlpo train segmenter`
     /// run folder, or your own ONNX model (`NAME.onnx` with `NAME.json`
-    /// beside it: input size and layout, normalisation, class names).
+    /// beside it: input size and layout, normalisation, class names);
+    /// default: the models folder's (`--models`) shipped segmenter.
     #[arg(long)]
     segmenter: Option<PathBuf>,
     /// With a `hlpo train segmenter` run: a pixel is a goal category only
     /// where the network's softmax probability is at least this (default
-    /// 0: its arg max), trading the mask's recall for its precision.
+    /// 0: its arg max; the shipped segmenter's default is 0.8, chosen on
+    /// validation buildings), trading the mask's recall for its precision.
     #[arg(long)]
     segmenter_confidence: Option<f32>,
     /// Where every agent's depth comes from: the depth camera (gt), or a
@@ -451,6 +458,9 @@ fn pipeline_cmd(a: PipelineArgs) -> Result<()> {
             dir: a.models.unwrap_or_else(hlpo_rl::policy::default_models_dir),
         }),
         segmenter: a.segmenter,
+        semantic: a
+            .semantic
+            .map(|modes| modes.iter().map(|m| m.name().to_string()).collect()),
         segmenter_confidence: a.segmenter_confidence,
         seed: a.seed,
         force: a.force,
@@ -622,6 +632,12 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// The SHA-256 of a file the weights table lists.
+fn sha256_of(file: &std::path::Path) -> Result<String> {
+    let bytes = std::fs::read(file).with_context(|| format!("{}: cannot read", file.display()))?;
+    Ok(scene::checksums::sha256_hex(&bytes))
+}
+
 /// `hlpo train segmenter|depth`: frames along the oracle's paths of the
 /// training and held-out datasets, then the network's run.
 fn train_frames_cmd(a: TrainArgs) -> Result<()> {
@@ -762,16 +778,14 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                         loaded.preset.name
                     );
                 }
-                let model = std::path::Path::new(run).join("model.bpk");
-                let bytes = std::fs::read(&model)
-                    .with_context(|| format!("{}: cannot read", model.display()))?;
+                let sha = sha256_of(&std::path::Path::new(run).join("model.bpk"))?;
                 weights.insert(
                     skill.to_string(),
                     (
                         loaded.preset.name.clone(),
                         loaded.preset.inputs(),
                         "--policy".to_string(),
-                        scene::checksums::sha256_hex(&bytes),
+                        sha,
                     ),
                 );
                 m.insert(
@@ -788,12 +802,18 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             modes.push(*m);
         }
     }
-    // The segmenter, what the weights table says of its inputs, and the
-    // file whose SHA-256 it lists.
-    let loaded: Option<(std::sync::Arc<dyn sim::segment::Segmenter>, String, PathBuf)> = match (
-        &a.segmenter,
-        modes.contains(&SemanticArg::Learned),
-    ) {
+    let models = a
+        .models
+        .clone()
+        .unwrap_or_else(hlpo_rl::policy::default_models_dir);
+    // The segmenter, what the weights table says of its inputs, where it
+    // came from, and the SHA-256 of its weights.
+    let loaded: Option<(
+        std::sync::Arc<dyn sim::segment::Segmenter>,
+        String,
+        String,
+        String,
+    )> = match (&a.segmenter, modes.contains(&SemanticArg::Learned)) {
         (Some(path), true) if sim::segment::is_onnx_model(path) => {
             if a.segmenter_confidence.is_some() {
                 bail!("--segmenter-confidence is for a `hlpo train segmenter` run: an ONNX model's scores are not known to be logits");
@@ -811,7 +831,12 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                 seg.spec.classes.len(),
                 &scene::checksums::sha256_hex(&spec_bytes)[..16]
             );
-            Some((std::sync::Arc::new(seg), inputs, path.clone()))
+            Some((
+                std::sync::Arc::new(seg),
+                inputs,
+                "--segmenter".into(),
+                sha256_of(path)?,
+            ))
         }
         (Some(run), true) => {
             let mut seg = hlpo_rl::segmenter::LoadedSegmenter::load(run)
@@ -826,31 +851,43 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                     .map_err(|e| anyhow::anyhow!("--segmenter-confidence: {e}"))?;
                 inputs += &format!(", goal classes at p ≥ {p}");
             }
-            Some((std::sync::Arc::new(seg), inputs, run.join("model.bpk")))
+            let sha = sha256_of(&run.join("model.bpk"))?;
+            Some((std::sync::Arc::new(seg), inputs, "--segmenter".into(), sha))
         }
         (None, true) => {
-            bail!("--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder, or MODEL.onnx with MODEL.json)")
+            let shipped = hlpo_rl::segmenter::LoadedSegmenter::load_shipped(&models)
+                .map_err(|e| anyhow::anyhow!("the shipped segmenter: {e}"))?;
+            let Some((mut seg, sha)) = shipped else {
+                bail!(
+                    "--semantic learned needs --segmenter RUN (a `hlpo train segmenter` run folder, or MODEL.onnx with MODEL.json); the models folder {} ships no segmenter",
+                    models.display()
+                )
+            };
+            if let Some(p) = a.segmenter_confidence {
+                seg = seg
+                    .with_min_confidence(p)
+                    .map_err(|e| anyhow::anyhow!("--segmenter-confidence: {e}"))?;
+            }
+            let inputs = format!(
+                "RGB {} × {}, goal classes at p ≥ {}",
+                seg.run.segmenter.width, seg.run.segmenter.height, seg.min_confidence
+            );
+            let from = format!("shipped models/{}", sim::segment::SHIPPED_DIR);
+            Some((std::sync::Arc::new(seg), inputs, from, sha))
         }
         (Some(_), false) => {
             bail!("--segmenter without --semantic learned: nothing would read it")
         }
         (None, false) if a.segmenter_confidence.is_some() => {
-            bail!("--segmenter-confidence without --semantic learned --segmenter RUN: nothing would read it")
+            bail!("--segmenter-confidence without --semantic learned: nothing would read it")
         }
         (None, false) => None,
     };
     let segmenter = match loaded {
-        Some((seg, inputs, file)) => {
-            let bytes =
-                std::fs::read(&file).with_context(|| format!("{}: cannot read", file.display()))?;
+        Some((seg, inputs, from, sha)) => {
             weights.insert(
                 "segmenter".to_string(),
-                (
-                    "-".to_string(),
-                    inputs,
-                    "--segmenter".to_string(),
-                    scene::checksums::sha256_hex(&bytes),
-                ),
+                ("-".to_string(), inputs, from, sha),
             );
             Some(sim::segment::SegmenterHandle(seg))
         }
@@ -860,9 +897,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         (DepthArg::Learned, Some(run)) => {
             let net = hlpo_rl::depth_net::LoadedDepthNet::load(run)
                 .map_err(|e| anyhow::anyhow!("--depth-net: {e}"))?;
-            let model = run.join("model.bpk");
-            let bytes = std::fs::read(&model)
-                .with_context(|| format!("{}: cannot read", model.display()))?;
+            let sha = sha256_of(&run.join("model.bpk"))?;
             let d = &net.run.depth;
             weights.insert(
                 "depth".to_string(),
@@ -873,7 +908,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
                         d.network.width, d.network.height, d.min_depth, d.max_depth
                     ),
                     "--depth-net".to_string(),
-                    scene::checksums::sha256_hex(&bytes),
+                    sha,
                 ),
             );
             Some(sim::segment::DepthEstimatorHandle(std::sync::Arc::new(net)))
@@ -886,10 +921,6 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         }
         (DepthArg::Gt, None) => None,
     };
-    let models = a
-        .models
-        .clone()
-        .unwrap_or_else(hlpo_rl::policy::default_models_dir);
     let shipped = registry::shipped_runs(&models).map_err(|e| anyhow::anyhow!(e))?;
     for n in &names {
         let missing: Vec<&str> = registry::policies_needed(n)

@@ -1046,7 +1046,8 @@ fn an_onnx_segmenter_is_the_learned_semantic_column() {
     let json_sha =
         scene::checksums::sha256_hex(&std::fs::read(dir.path().join("green_bed.json")).unwrap());
     assert!(
-        md.contains("| Method | GT semantic | Learned semantic |")
+        // No noisy column where the noise model did not run.
+        md.contains("| Method | GT semantic | Learned semantic |\n")
             && md.contains(&format!(
                 "| segmenter | - | RGB 48 × 36 (ONNX, 2 classes; JSON SHA-256 {}) | --segmenter | `{sha}` |",
                 &json_sha[..16]
@@ -1276,8 +1277,9 @@ fn a_trained_segmenter_is_the_learned_semantic_column() {
     let out = dir.path().join("report");
     common::ok(report(&out, "2"), "hlpo eval --semantic learned");
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    // No noisy column: the noise model did not run.
     assert!(
-        md.contains("| Method | GT semantic | Learned semantic | Noisy semantic |"),
+        md.contains("| Method | GT semantic | Learned semantic |\n"),
         "{md}"
     );
     assert!(
@@ -1337,9 +1339,13 @@ fn a_trained_segmenter_is_the_learned_semantic_column() {
         );
     }
     // Misuse and bad runs: one clear error each, before any episode.
+    let no_models = dir.path().join("no-models");
+    std::fs::create_dir_all(&no_models).unwrap();
+    let no_models_s = path(&no_models);
     for (args, want) in [
         (
-            vec!["--semantic", "learned"],
+            // Neither --segmenter nor a models folder that ships one.
+            vec!["--semantic", "learned", "--models", no_models_s.as_str()],
             "--semantic learned needs --segmenter",
         ),
         (

@@ -1238,3 +1238,93 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
         &["cpu-small/explore/config.json", "of preset paper"],
     );
 }
+
+#[test]
+fn the_shipped_segmenter_gives_the_learned_column_and_a_broken_one_is_named() {
+    let bin = env!("CARGO_BIN_EXE_hlpo");
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let sums =
+        scene::checksums::parse(&std::fs::read_to_string(shipped.join("SHA256SUMS")).unwrap())
+            .unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[4], 4);
+    let eval = |models: &Path, extra: &[&std::ffi::OsStr], out: &Path| {
+        std::process::Command::new(bin)
+            .args(["eval", "--split", "val", "--episodes", "2"])
+            .args(["--agent", "planning", "--semantic", "learned", "--dataset"])
+            .arg(&ds)
+            .arg("--models")
+            .arg(models)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    // No --segmenter: the shipped one, at the confidence chosen for it,
+    // named with its digest in the weights table.
+    let by_default = dir.path().join("default");
+    let out = eval(&shipped, &[], &by_default);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(by_default.join("results.md")).unwrap();
+    let row = format!(
+        "| segmenter | - | RGB 64 × 48, goal classes at p ≥ 0.8 | shipped models/segmenter | `{}` |",
+        sums["segmenter/model.bpk"]
+    );
+    assert!(md.contains(&row), "{md}");
+    // The same episodes as naming that run folder and that confidence.
+    let named = dir.path().join("named");
+    let folder = shipped.join("segmenter");
+    let out = eval(
+        &shipped,
+        &[
+            "--segmenter".as_ref(),
+            folder.as_os_str(),
+            "--segmenter-confidence".as_ref(),
+            "0.8".as_ref(),
+        ],
+        &named,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let episodes = |d: &Path| std::fs::read(d.join("episodes_planning-learned.jsonl")).unwrap();
+    assert_eq!(episodes(&by_default), episodes(&named));
+    // A truncated segmenter is refused before any episode, named; a models
+    // folder without one says what to pass.
+    let models = copy_models(&dir.path().join("truncated"));
+    let f = models.join("segmenter/model.bpk");
+    let bytes = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+    let out = eval(&models, &[], &dir.path().join("out-truncated"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a truncated segmenter was accepted");
+    for w in ["segmenter/model.bpk", "truncated or replaced"] {
+        assert!(err.contains(w), "{err}");
+    }
+    assert!(!dir.path().join("out-truncated/results.md").exists());
+    let none = copy_models(&dir.path().join("none"));
+    std::fs::remove_dir_all(none.join("segmenter")).unwrap();
+    let manifest = none.join("SHA256SUMS");
+    let kept: String = std::fs::read_to_string(&manifest)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.contains("  segmenter/"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&manifest, kept).unwrap();
+    let out = eval(&none, &[], &dir.path().join("out-none"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("--segmenter RUN")
+            && err.contains("ships no segmenter"),
+        "{err}"
+    );
+}

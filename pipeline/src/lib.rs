@@ -64,8 +64,12 @@ pub struct Options {
     pub shipped: Option<Shipped>,
     /// A segmenter for the learned semantic column (`hlpo eval
     /// --segmenter`: a `hlpo train segmenter` run or `MODEL.onnx`);
-    /// `None`: GT and noisy semantics only.
+    /// `None`: the one `shipped` holds, if any.
     pub segmenter: Option<PathBuf>,
+    /// The evaluation's semantic columns (`gt`, `learned`, `noisy`, in
+    /// `hlpo eval --semantic`'s order); `None`: `gt,learned` when a
+    /// segmenter is given or shipped, else `gt,noisy`.
+    pub semantic: Option<Vec<String>>,
     /// `hlpo eval --segmenter-confidence`: the segmenter's goal classes
     /// only at this softmax probability or more (a run's segmenter only).
     pub segmenter_confidence: Option<f32>,
@@ -428,10 +432,49 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             shipped_files.extend(checked.into_iter().map(|(path, _)| path));
             shipped_skills.push(run);
         }
-        if !shipped_skills.is_empty() {
-            shipped_files.push(m.dir.join(scene::checksums::MANIFEST));
+    }
+    // The learned column's segmenter: the one given, else the shipped one
+    // (checked like the skills; `hlpo eval --models` loads it).
+    let mut shipped_segmenter = false;
+    if let (None, Some(m)) = (&opts.segmenter, &opts.shipped) {
+        if sim::segment::ships_segmenter(&m.dir).map_err(PipelineError::Setup)? {
+            let files = [
+                format!("{}/config.json", sim::segment::SHIPPED_DIR),
+                format!("{}/model.bpk", sim::segment::SHIPPED_DIR),
+            ];
+            let names: Vec<&str> = files.iter().map(String::as_str).collect();
+            let checked = scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?;
+            shipped_files.extend(checked.into_iter().map(|(path, _)| path));
+            shipped_segmenter = true;
         }
     }
+    if let (Some(m), false) = (&opts.shipped, shipped_files.is_empty()) {
+        shipped_files.push(m.dir.join(scene::checksums::MANIFEST));
+    }
+    let learned = opts.segmenter.is_some() || shipped_segmenter;
+    let semantic = match &opts.semantic {
+        None if learned => "gt,learned".to_string(),
+        None => "gt,noisy".to_string(),
+        Some(modes) => {
+            if let Some(m) = modes
+                .iter()
+                .find(|m| !["gt", "learned", "noisy"].contains(&m.as_str()))
+            {
+                return Err(PipelineError::Setup(format!(
+                    "--semantic {m}: not a semantic mode (gt, learned, noisy)"
+                )));
+            }
+            if modes.is_empty() {
+                return Err(PipelineError::Setup("--semantic: no mode given".into()));
+            }
+            if modes.iter().any(|m| m == "learned") && !learned {
+                return Err(PipelineError::Setup(
+                    "--semantic learned needs --segmenter RUN|MODEL.onnx or a models folder that ships a segmenter".into(),
+                ));
+            }
+            modes.join(",")
+        }
+    };
     let mut needed = vec![
         "scan2scene",
         "mklandmarks",
@@ -696,11 +739,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
             os("--agent"),
             os(agents),
             os("--semantic"),
-            os(if opts.segmenter.is_some() {
-                "gt,learned,noisy"
-            } else {
-                "gt,noisy"
-            }),
+            os(&semantic),
             os("--room-stats"),
             stats.clone().into(),
             os("--episodes"),
@@ -735,7 +774,7 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
         if let Some(p) = opts.segmenter_confidence {
             args.extend([os("--segmenter-confidence"), os(p.to_string())]);
         }
-        if let (Some(m), false) = (&opts.shipped, shipped_skills.is_empty()) {
+        if let (Some(m), false) = (&opts.shipped, shipped_files.is_empty()) {
             args.extend([os("--models"), m.dir.clone().into()]);
             inputs.extend(shipped_files.iter().cloned());
         }
@@ -1008,6 +1047,7 @@ mod tests {
             policies: vec![],
             shipped: None,
             segmenter: None,
+            semantic: None,
             segmenter_confidence: None,
             seed: 0,
             force: false,

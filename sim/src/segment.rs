@@ -22,6 +22,26 @@ pub trait Segmenter: Send + Sync {
     fn classify(&self, rgb: &[[u8; 3]]) -> Vec<u8>;
 }
 
+/// The shipped segmenter's run folder inside a models folder (beside the
+/// skills' `PRESET/SKILL/` folders, listed in the same `SHA256SUMS`).
+pub const SHIPPED_DIR: &str = "segmenter";
+
+/// Whether `models`' `SHA256SUMS` lists a segmenter (`SHIPPED_DIR`'s
+/// `config.json` and `model.bpk`); an error names a broken manifest.
+pub fn ships_segmenter(models: &std::path::Path) -> Result<bool, String> {
+    let manifest = models.join(scene::checksums::MANIFEST);
+    let text = match std::fs::read_to_string(&manifest) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+        Err(e) => return Err(format!("{}: {e}", manifest.display())),
+    };
+    let sums =
+        scene::checksums::parse(&text).map_err(|e| format!("{}: {e}", manifest.display()))?;
+    Ok(["config.json", "model.bpk"]
+        .iter()
+        .all(|f| sums.contains_key(&format!("{SHIPPED_DIR}/{f}"))))
+}
+
 /// Whether a `--segmenter` path names a user's ONNX model (else it is a
 /// `hlpo train segmenter` run folder).
 pub fn is_onnx_model(path: &std::path::Path) -> bool {
