@@ -919,12 +919,7 @@ impl LoadedSegmenter {
         if !sim::segment::ships_segmenter(models)? {
             return Ok(None);
         }
-        let files = [
-            format!("{}/config.json", sim::segment::SHIPPED_DIR),
-            format!("{}/model.bpk", sim::segment::SHIPPED_DIR),
-        ];
-        let names: Vec<&str> = files.iter().map(String::as_str).collect();
-        let mut checked = scene::checksums::verify(models, &names)?;
+        let mut checked = scene::checksums::verify(models, &sim::segment::SHIPPED_FILES)?;
         let (_, model_sha256) = checked.pop().expect("model.bpk was checked last");
         let seg = LoadedSegmenter::load(&models.join(sim::segment::SHIPPED_DIR))?
             .with_min_confidence(SHIPPED_MIN_CONFIDENCE)?;

@@ -1032,15 +1032,22 @@ fn eval_runs_trained_policies_as_the_rl_agents() {
     );
 }
 
+/// The source tree's models folder and its `SHA256SUMS` (path → digest).
+fn shipped_models() -> (
+    std::path::PathBuf,
+    std::collections::BTreeMap<String, String>,
+) {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let sums =
+        scene::checksums::parse(&std::fs::read_to_string(shipped.join("SHA256SUMS")).unwrap())
+            .unwrap();
+    (shipped, sums)
+}
+
 /// Copies the shipped models folder (`models/`) into `to`.
 fn copy_models(to: &Path) -> std::path::PathBuf {
-    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    for f in scene::checksums::parse(&std::fs::read_to_string(from.join("SHA256SUMS")).unwrap())
-        .unwrap()
-        .keys()
-        .map(String::as_str)
-        .chain(["SHA256SUMS"])
-    {
+    let (from, sums) = shipped_models();
+    for f in sums.keys().map(String::as_str).chain(["SHA256SUMS"]) {
         std::fs::create_dir_all(to.join(f).parent().unwrap()).unwrap();
         std::fs::copy(from.join(f), to.join(f)).unwrap();
     }
@@ -1076,11 +1083,8 @@ fn reseal(models: &Path) {
 fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
     let bin = env!("CARGO_BIN_EXE_hlpo");
     let dir = tempfile::tempdir().unwrap();
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
     // Every shipped file is the one its SHA256SUMS records.
-    let sums =
-        scene::checksums::parse(&std::fs::read_to_string(shipped.join("SHA256SUMS")).unwrap())
-            .unwrap();
+    let (shipped, sums) = shipped_models();
     let files: Vec<&str> = sums.keys().map(String::as_str).collect();
     scene::checksums::verify(&shipped, &files).unwrap();
     assert_eq!(
@@ -1243,10 +1247,7 @@ fn the_shipped_skills_run_without_policy_and_broken_ones_are_named() {
 fn the_shipped_segmenter_gives_the_learned_column_and_a_broken_one_is_named() {
     let bin = env!("CARGO_BIN_EXE_hlpo");
     let dir = tempfile::tempdir().unwrap();
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let sums =
-        scene::checksums::parse(&std::fs::read_to_string(shipped.join("SHA256SUMS")).unwrap())
-            .unwrap();
+    let (shipped, sums) = shipped_models();
     let ds = common::virtual_dataset(dir.path(), &[4], 4);
     let eval = |models: &Path, extra: &[&std::ffi::OsStr], out: &Path| {
         std::process::Command::new(bin)

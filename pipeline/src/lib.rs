@@ -438,12 +438,8 @@ pub fn run(opts: &Options) -> Result<Report, PipelineError> {
     let mut shipped_segmenter = false;
     if let (None, Some(m)) = (&opts.segmenter, &opts.shipped) {
         if sim::segment::ships_segmenter(&m.dir).map_err(PipelineError::Setup)? {
-            let files = [
-                format!("{}/config.json", sim::segment::SHIPPED_DIR),
-                format!("{}/model.bpk", sim::segment::SHIPPED_DIR),
-            ];
-            let names: Vec<&str> = files.iter().map(String::as_str).collect();
-            let checked = scene::checksums::verify(&m.dir, &names).map_err(PipelineError::Setup)?;
+            let checked = scene::checksums::verify(&m.dir, &sim::segment::SHIPPED_FILES)
+                .map_err(PipelineError::Setup)?;
             shipped_files.extend(checked.into_iter().map(|(path, _)| path));
             shipped_segmenter = true;
         }

@@ -26,8 +26,12 @@ pub trait Segmenter: Send + Sync {
 /// skills' `PRESET/SKILL/` folders, listed in the same `SHA256SUMS`).
 pub const SHIPPED_DIR: &str = "segmenter";
 
-/// Whether `models`' `SHA256SUMS` lists a segmenter (`SHIPPED_DIR`'s
-/// `config.json` and `model.bpk`); an error names a broken manifest.
+/// The shipped segmenter's files that evaluation loads, as `SHA256SUMS`
+/// names them (checked before they load).
+pub const SHIPPED_FILES: [&str; 2] = ["segmenter/config.json", "segmenter/model.bpk"];
+
+/// Whether `models`' `SHA256SUMS` lists a segmenter (`SHIPPED_FILES`); an
+/// error names a broken manifest.
 pub fn ships_segmenter(models: &std::path::Path) -> Result<bool, String> {
     let manifest = models.join(scene::checksums::MANIFEST);
     let text = match std::fs::read_to_string(&manifest) {
@@ -37,9 +41,7 @@ pub fn ships_segmenter(models: &std::path::Path) -> Result<bool, String> {
     };
     let sums =
         scene::checksums::parse(&text).map_err(|e| format!("{}: {e}", manifest.display()))?;
-    Ok(["config.json", "model.bpk"]
-        .iter()
-        .all(|f| sums.contains_key(&format!("{SHIPPED_DIR}/{f}"))))
+    Ok(SHIPPED_FILES.iter().all(|f| sums.contains_key(*f)))
 }
 
 /// Whether a `--segmenter` path names a user's ONNX model (else it is a
