@@ -353,16 +353,16 @@ impl Agent for Hlpo {
         }
         let turn = env.config.turn_deg.to_radians();
         let mut collided = false;
-        if let Some(prev) = crate::mapping::blocked_forward(self.last, pose) {
-            self.shared.map.mark_blocked(prev);
+        let depth = env.config.sensors.depth.as_ref();
+        if self
+            .shared
+            .map
+            .record_frame(obs, depth, self.last, pose)
+            .is_some()
+        {
             self.shared.invalidate_plan();
             collided = true;
             self.collisions += 1;
-        }
-        if let Some(spec) = &env.config.sensors.depth {
-            self.shared
-                .map
-                .update(obs, spec, spec.camera.position[1], pose);
         }
         self.shared.note_position(pose);
         let mut action = self.decide_action(env, obs, pose, turn);

@@ -56,8 +56,9 @@ impl MapPose {
 
 /// Where the last step was a forward that did not move (less than 5 cm
 /// from `last`'s pose to `pose`): that pose, whose way ahead is blocked
-/// (`AgentMap::mark_blocked`). The controller and the training
-/// environments that keep a map read collisions this way.
+/// (`AgentMap::mark_blocked`). `AgentMap::record_frame` reads collisions
+/// this way for the controller, the E2E agent and the training
+/// environments that keep a map.
 pub fn blocked_forward(last: Option<(MapPose, Action)>, pose: MapPose) -> Option<MapPose> {
     match last {
         Some((prev, Action::MoveForward)) if (prev.a - pose.a).hypot(prev.b - pose.b) < 0.05 => {
@@ -465,6 +466,27 @@ impl AgentMap {
             }
             t = exit;
         }
+    }
+
+    /// Puts the frame `obs`, seen at `pose` after `last` (pose and action),
+    /// on the map as an agent keeps it: a forward that did not move marks
+    /// the way ahead of its pose blocked (that pose is returned), then the
+    /// depth camera `depth` (if any, at its own height) is `update`d in.
+    pub fn record_frame(
+        &mut self,
+        obs: &Observation,
+        depth: Option<&DepthSpec>,
+        last: Option<(MapPose, Action)>,
+        pose: MapPose,
+    ) -> Option<MapPose> {
+        let blocked = blocked_forward(last, pose);
+        if let Some(prev) = blocked {
+            self.mark_blocked(prev);
+        }
+        if let Some(spec) = depth {
+            self.update(obs, spec, spec.camera.position[1], pose);
+        }
+        blocked
     }
 
     /// Marks what the depth camera (at `camera_height`, level) sees from

@@ -292,12 +292,7 @@ impl Agent for E2eRl {
         let pose = MapPose::from_obs(obs);
         let mut crop = Vec::new();
         if let Some(map) = &mut self.map {
-            if let Some(prev) = agents::mapping::blocked_forward(self.last, pose) {
-                map.mark_blocked(prev);
-            }
-            if let Some(spec) = &env.config.sensors.depth {
-                map.update(obs, spec, spec.camera.position[1], pose);
-            }
+            map.record_frame(obs, env.config.sensors.depth.as_ref(), self.last, pose);
             let net = &self.runner.policy.preset.net;
             crate::mapcrop::map_crop(
                 map,

@@ -484,12 +484,7 @@ impl TaskEnv {
             return;
         };
         let pose = MapPose::from_obs(obs);
-        let last = self.mapped_pose.zip(action);
-        let blocked = agents::mapping::blocked_forward(last, pose);
-        if let Some(prev) = blocked {
-            map.mark_blocked(prev);
-        }
-        map.update(obs, spec, spec.camera.position[1], pose);
+        let blocked = map.record_frame(obs, Some(spec), self.mapped_pose.zip(action), pose);
         if let Some(t) = &mut self.frontier {
             let input = agents::skills::SkillInput {
                 env: &self.env,
