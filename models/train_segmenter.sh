@@ -27,9 +27,9 @@ bin=$CARGO_TARGET_DIR/release
 stats=$work/train30/room_stats.json
 [ -f "$work/rectrain/ds/train/train.json.gz" ] ||
   sh "$here/../bench/reconstructed_data.sh" "$work/rectrain" 2020 30 40 train "$stats" > /dev/null
-[ -f "$work/valtruth/ds/val/val.json.gz" ] || "$bin/examples/table1_data" "$work/valtruth" 2 24 2014 val
-[ -f "$work/valrec/ds/val/val.json.gz" ] ||
-  sh "$here/../bench/reconstructed_data.sh" "$work/valrec" 2012 2 24 val "$stats" > /dev/null
+# The validation buildings; their statistic (valtruth's) is the same bytes
+# as $stats, both table1_data's.
+sh "$here/../bench/validation_data.sh" "$work"
 run=$work/runs/segmenter
 [ -f "$run/model.bpk" ] ||
   "$bin/hlpo" train segmenter --dataset "$work/train30/ds" --dataset "$work/rectrain/ds" --split train \
