@@ -39,7 +39,7 @@ train cpu-small explore train --steps 120000
 train cpu-small pointnav train --steps 800000 --teacher-coef 1 --teacher-steps 400000
 train cpu-small-map pointnav train30 --steps 1600000 --teacher-coef 1 --teacher-steps 400000
 train cpu-small-map reacher train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
-train cpu-small-map explore train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
+train cpu-small-map explore train30 --steps 600000 --teacher-coef 1 --teacher-steps 600000
 train cpu-small-map e2e train30 --steps 600000 --teacher-coef 1 --teacher-steps 300000
 for run in cpu-small/reacher cpu-small/explore cpu-small/pointnav cpu-small-map/pointnav cpu-small-map/reacher cpu-small-map/explore cpu-small-map/e2e; do
   mkdir -p "$out/$run"
