@@ -76,4 +76,6 @@ pub struct AgentContext {
     /// Trained policies by skill name (pointnav, explore, reacher, e2e)
     /// for the RL agents.
     pub policies: Policies,
+    /// The controller's settings for every HLPO and Planning agent.
+    pub params: crate::skills::HlpoParams,
 }

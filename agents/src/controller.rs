@@ -15,7 +15,9 @@
 //! centre) until none is left or the budget is spent, the semantic check
 //! every step; GoalReacher as soon as the goal category has been seen in
 //! two frames (per 20 cm block); the next landmark when a room is explored
-//! without success. The Planning baseline skips the landmarks: frontier
+//! without success. Beyond the paper: a goal seen only inside landmarks
+//! whose type rarely holds the category (`HlpoParams::implausible_share`)
+//! waits until every landmark is explored. The Planning baseline skips the landmarks: frontier
 //! exploration over the whole map, then GoalReacher. Every decision is
 //! logged (`Agent::decisions`).
 
@@ -71,6 +73,14 @@ pub struct Hlpo {
     /// Trained skill calls so far: each call's sampling is keyed by its
     /// index too, so two calls of one skill draw different streams.
     trained_calls: usize,
+    /// Goal cells seen only in landmarks that rarely hold the category,
+    /// kept off the map until the landmarks are done.
+    deferred: Vec<usize>,
+    /// Set once no landmark is left (frontier exploration): goals wait no
+    /// longer.
+    landmarks_done: bool,
+    /// Landmarks whose deferral has been logged.
+    deferral_logged: Vec<bool>,
 }
 
 impl Hlpo {
@@ -95,6 +105,9 @@ impl Hlpo {
             collisions: 0,
             policies: None,
             trained_calls: 0,
+            deferred: Vec::new(),
+            landmarks_done: false,
+            deferral_logged: Vec::new(),
         }
     }
 
@@ -125,6 +138,16 @@ impl Hlpo {
     fn enter(&mut self, phase: Phase) {
         self.phase = phase;
         self.shared.forget_plan();
+        if phase == Phase::Global && !self.landmarks_done {
+            self.landmarks_done = true;
+            if !self.deferred.is_empty() {
+                self.decide(format!(
+                    "landmarks done: {} deferred goal cells back on the map",
+                    self.deferred.len()
+                ));
+                self.shared.map.goal.append(&mut self.deferred);
+            }
+        }
         let trained = match phase {
             Phase::PointNav(k) => self.trained("pointnav", Some(self.rooms[k].clone())),
             Phase::Explore(k) => self.trained("explore", Some(self.rooms[k].clone())),
@@ -159,6 +182,81 @@ impl Hlpo {
             return 1.0 / s.room_types.len().max(1) as f64;
         };
         s.p_room_given_category[t][c]
+    }
+
+    /// Moves the map's goal cells that lie only in landmarks of a type
+    /// that rarely holds the goal category into `deferred`, until every
+    /// landmark has been explored (a category the statistic has seen in
+    /// too few rooms, `MIN_ROOMS_HOLDING`, is never judged). A segmenter's confusions fall in any
+    /// room; true goals mostly where the statistic puts them, and one in
+    /// a mistyped room is still reached after the landmarks.
+    fn defer_implausible_goals(&mut self) {
+        let threshold = self.shared.params.implausible_share;
+        if threshold <= 0.0 || self.landmarks_done || self.rooms.is_empty() {
+            return;
+        }
+        let Some(stats) = self.stats.clone() else {
+            return;
+        };
+        if stats.rooms_holding(&self.category) < crate::skills::MIN_ROOMS_HOLDING {
+            return;
+        }
+        let radius = self.shared.params.area_radius;
+        let implausible: Vec<(usize, f64)> = self
+            .rooms
+            .iter()
+            .enumerate()
+            .filter_map(|(k, r)| {
+                let share = stats.presence_share(&r.room_type, &self.category)?;
+                (share < threshold).then_some((k, share))
+            })
+            .collect();
+        if implausible.is_empty() {
+            return;
+        }
+        let map = &self.shared.map;
+        let mut keep = Vec::with_capacity(map.goal.len());
+        let mut wait = Vec::new();
+        for &c in &map.goal {
+            let q = map.centre(c);
+            let mut inside = self
+                .rooms
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| crate::skills::in_area(r, q, radius))
+                .map(|(k, _)| k)
+                .peekable();
+            let first = inside.peek().copied();
+            let only_implausible =
+                first.is_some() && inside.all(|k| implausible.iter().any(|&(i, _)| i == k));
+            if only_implausible {
+                wait.push((c, first.unwrap_or(0)));
+            } else {
+                keep.push(c);
+            }
+        }
+        if wait.is_empty() {
+            return;
+        }
+        self.shared.map.goal = keep;
+        self.shared.invalidate_plan();
+        self.deferral_logged.resize(self.rooms.len(), false);
+        for (c, k) in wait {
+            self.deferred.push(c);
+            if !self.deferral_logged[k] {
+                self.deferral_logged[k] = true;
+                let share = implausible
+                    .iter()
+                    .find(|&&(i, _)| i == k)
+                    .map_or(0.0, |x| x.1);
+                let r = &self.rooms[k];
+                let text = format!(
+                    "{} seen in landmark {} ({}, {share:.3} of such rooms hold one): deferred",
+                    self.category, r.id, r.room_type
+                );
+                self.decide(text);
+            }
+        }
     }
 
     /// The global policy: the best unexplored room, else frontiers.
@@ -350,6 +448,11 @@ impl Agent for Hlpo {
         let pose = MapPose::from_obs(obs);
         if self.category.is_empty() {
             self.category = env.episode.object_category.clone();
+            // Known before the first frame's goals are judged.
+            if self.variant != Variant::Planning {
+                self.rooms = env.landmarks_in_start_frame();
+                self.explored = vec![false; self.rooms.len()];
+            }
         }
         let turn = env.config.turn_deg.to_radians();
         let mut collided = false;
@@ -365,6 +468,7 @@ impl Agent for Hlpo {
             self.collisions += 1;
         }
         self.shared.note_position(pose);
+        self.defer_implausible_goals();
         let mut action = self.decide_action(env, obs, pose, turn);
         // A trained skill chose its action seeing the collision (its
         // network read the last action and the frame); only the classical
@@ -490,5 +594,75 @@ mod tests {
         plain.choose_room(at, "bed");
         assert_eq!(plain.phase, Phase::PointNav(1));
         assert!((h.p_type("garage", "bed") - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn goals_in_rooms_that_rarely_hold_them_wait_for_the_landmarks() {
+        // Twelve of twelve bedrooms hold a bed, none of 30 kitchens:
+        // shares (12 + 1) / (12 + 2) = 0.93 and (0 + 1) / (30 + 2) = 0.031
+        // < 0.05; 12 rooms hold one, enough to judge by.
+        let statistic = |bedrooms: usize| {
+            let mut rooms = vec![("bedroom", vec!["bed"]); bedrooms];
+            rooms.extend(vec![("kitchen", vec![]); 30]);
+            Arc::new(RoomStats::from_rooms(
+                &["bedroom".into(), "kitchen".into()],
+                &["bed".into()],
+                rooms,
+                1,
+                1.0,
+            ))
+        };
+        let mut h = Hlpo::new(Variant::Plan, Some(statistic(12)), HlpoParams::default());
+        h.category = "bed".into();
+        h.rooms = vec![
+            room(1, "bedroom", [0.0, 8.0]),
+            room(2, "kitchen", [8.0, 0.0]),
+        ];
+        h.explored = vec![false; 2];
+        let cell = |h: &Hlpo, p: [f64; 2]| h.shared.map.cell_of(p).unwrap();
+        let (in_bedroom, in_kitchen, in_neither) = (
+            cell(&h, [0.5, 8.0]),
+            cell(&h, [8.0, 1.0]),
+            cell(&h, [-8.0, -8.0]),
+        );
+        h.shared.map.goal = vec![in_kitchen, in_bedroom, in_neither];
+        h.defer_implausible_goals();
+        assert_eq!(h.shared.map.goal, vec![in_bedroom, in_neither]);
+        assert_eq!(h.deferred, vec![in_kitchen]);
+        assert!(
+            h.shared
+                .log
+                .iter()
+                .any(|l| l.contains("landmark 2 (kitchen, 0.031")),
+            "{:?}",
+            h.shared.log
+        );
+        // Once no landmark is left the goal is back and stays.
+        h.enter(Phase::Global);
+        assert_eq!(h.shared.map.goal, vec![in_bedroom, in_neither, in_kitchen]);
+        h.defer_implausible_goals();
+        assert_eq!(h.shared.map.goal.len(), 3);
+        assert!(h.deferred.is_empty());
+        // A threshold of 0 never defers.
+        let mut off = Hlpo::new(
+            Variant::Plan,
+            h.stats.clone(),
+            HlpoParams {
+                implausible_share: 0.0,
+                ..HlpoParams::default()
+            },
+        );
+        off.category = "bed".into();
+        off.rooms = h.rooms.clone();
+        off.shared.map.goal = vec![in_kitchen];
+        off.defer_implausible_goals();
+        assert_eq!(off.shared.map.goal, vec![in_kitchen]);
+        // Beds in only 3 rooms of the statistic: too few to judge by.
+        let mut unsure = Hlpo::new(Variant::Plan, Some(statistic(3)), HlpoParams::default());
+        unsure.category = "bed".into();
+        unsure.rooms = h.rooms.clone();
+        unsure.shared.map.goal = vec![in_kitchen];
+        unsure.defer_implausible_goals();
+        assert_eq!(unsure.shared.map.goal, vec![in_kitchen]);
     }
 }

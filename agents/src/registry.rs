@@ -3,7 +3,6 @@
 use crate::agent::{Agent, AgentContext};
 use crate::classical::{Oracle, Random};
 use crate::controller::{Hlpo, Variant};
-use crate::skills::HlpoParams;
 
 /// One agent `hlpo eval --agent` knows: the one table every list of agents
 /// (the CLI's check and help, the pipeline's runs, in this order) is read
@@ -20,7 +19,7 @@ fn hlpo_classical(variant: Variant, ctx: &AgentContext) -> Box<dyn Agent> {
     Box::new(Hlpo::new(
         variant,
         ctx.room_stats.clone(),
-        HlpoParams::default(),
+        ctx.params.clone(),
     ))
 }
 
@@ -37,7 +36,7 @@ fn hlpo_trained(
         .iter()
         .filter_map(|k| Some((policy_skill(k).to_string(), ctx.policies.get(*k)?.clone())))
         .collect();
-    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), HlpoParams::default());
+    let mut h = Hlpo::new(variant, ctx.room_stats.clone(), ctx.params.clone());
     // Only its own skills trained: HLPO(Map)'s PointNav stays on the map
     // even when a PointNav run is given for the other agents.
     h.use_policies(name, policies, seed, episode);

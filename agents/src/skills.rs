@@ -26,8 +26,23 @@ pub struct HlpoParams {
     pub replan_every: usize,
     /// Nearest distance the ranking divides by (m).
     pub min_distance: f64,
+    /// A goal seen only inside landmarks whose type holds the category in
+    /// fewer than this share of the statistic's rooms
+    /// (`RoomStats::presence_share`) waits until every landmark has been
+    /// explored (0: never waits).
+    pub implausible_share: f64,
     pub map: MapParams,
 }
+
+/// `HlpoParams::implausible_share`'s default: a bed in a kitchen waits
+/// (1 of the 60 kitchens of the virtual buildings' statistic holds one,
+/// 0.03 smoothed); a chair in a bedroom does not (26 of 108, 0.25).
+pub const IMPLAUSIBLE_SHARE: f64 = 0.05;
+
+/// A category held by fewer of the statistic's rooms than this is never
+/// judged implausible anywhere: too few to say where it lives (the
+/// BEHAVIOR-1K + AI2-THOR default has towels in 1 room, clothes in 2).
+pub const MIN_ROOMS_HOLDING: f64 = 10.0;
 
 impl Default for HlpoParams {
     fn default() -> Self {
@@ -40,6 +55,7 @@ impl Default for HlpoParams {
             stop_radius: 0.6,
             replan_every: 3,
             min_distance: 0.5,
+            implausible_share: IMPLAUSIBLE_SHARE,
             map: MapParams::default(),
         }
     }

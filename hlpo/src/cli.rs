@@ -363,6 +363,14 @@ struct EvalArgs {
     /// ranks landmarks with.
     #[arg(long)]
     room_stats: Option<PathBuf>,
+    /// With --room-stats, the HLPO agents leave a goal seen only inside
+    /// landmarks whose type holds the category in fewer than this share
+    /// of the statistic's rooms until every landmark has been explored
+    /// (a segmenter's confusions fall in any room; a category fewer than
+    /// 10 of its rooms hold is never judged); 0: no goal waits, the
+    /// paper's controller.
+    #[arg(long, default_value_t = agents::skills::IMPLAUSIBLE_SHARE)]
+    implausible_share: f64,
     /// A trained policy for the RL agents, as SKILL=RUN (`hlpo train`'s
     /// run folder): pointnav, explore and reacher for `hlpo`, explore and
     /// reacher for `2rl`, e2e for `e2e-rl`. Repeatable.
@@ -795,6 +803,10 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             }
             m
         },
+        params: agents::skills::HlpoParams {
+            implausible_share: a.implausible_share,
+            ..Default::default()
+        },
     };
     let mut modes: Vec<SemanticArg> = Vec::new();
     for m in &a.semantic {
@@ -989,6 +1001,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         ("--noise-miss", a.noise_miss),
         ("--noise-false-positive", a.noise_false_positive),
         ("--noise-confusion", a.noise_confusion),
+        ("--implausible-share", a.implausible_share),
     ] {
         if !(0.0..=1.0).contains(&v) {
             bail!("{name} {v} is not a probability");
@@ -1078,6 +1091,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         let mut md = eval::results_markdown(&summaries);
         if a.depth == DepthArg::Learned {
             md += "\nDepth: estimated from the RGB frame by the depth network of --depth-net (every agent, every column), not the depth camera's.\n";
+        }
+        if a.room_stats.is_some() && a.implausible_share > 0.0 {
+            md += &format!("\nThe HLPO agents leave a goal seen only inside landmarks whose type holds its category in fewer than {} of the statistic's rooms until every landmark is explored (--implausible-share; 0 is the paper's controller).\n", a.implausible_share);
         }
         if !weights.is_empty() {
             md += "\n## Trained weights\n\n| policy | preset | inputs | from | weights SHA-256 |\n|---|---|---|---|---|\n";

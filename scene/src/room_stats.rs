@@ -171,6 +171,30 @@ impl RoomStats {
         Ok(())
     }
 
+    /// The share of rooms of `room_type` that hold `category` at least
+    /// once, smoothed as typing smooths it; `None` without presence counts
+    /// or for a type or category the statistic does not know, or a type
+    /// it saw no room of (nothing to judge by).
+    pub fn presence_share(&self, room_type: &str, category: &str) -> Option<f64> {
+        let t = self.room_types.iter().position(|x| x == room_type)?;
+        let c = self.categories.iter().position(|x| x == category)?;
+        let n = *self.rooms.get(t)?;
+        if n <= 0.0 {
+            return None;
+        }
+        let a = self.alpha.max(1e-9);
+        Some((self.presence.get(t)?.get(c)? + a) / (n + 2.0 * a))
+    }
+
+    /// How many of the statistic's rooms hold `category` at least once
+    /// (0 for a category it does not know or without presence counts).
+    pub fn rooms_holding(&self, category: &str) -> f64 {
+        let Some(c) = self.categories.iter().position(|x| x == category) else {
+            return 0.0;
+        };
+        self.presence.iter().filter_map(|row| row.get(c)).sum()
+    }
+
     /// The most probable room type holding `categories`, with its posterior.
     pub fn classify(&self, categories: &[&str]) -> Option<(&str, f64)> {
         let nc = self.categories.len();
@@ -247,6 +271,30 @@ mod tests {
         assert_eq!(st.classify(&[]).unwrap().0, "hallway");
         let (_, p) = st.classify(&["toilet", "sink"]).unwrap();
         assert!(p > 0.5 && p <= 1.0);
+    }
+
+    #[test]
+    fn presence_share_by_hand() {
+        let types = s(&["bathroom", "kitchen", "garage"]);
+        let cats = s(&["toilet", "oven"]);
+        let rooms = vec![
+            ("bathroom", vec!["toilet"]),
+            ("bathroom", vec!["toilet", "toilet"]),
+            ("bathroom", vec![]),
+            ("kitchen", vec!["oven"]),
+        ];
+        let st = RoomStats::from_rooms(&types, &cats, rooms, 1, 1.0);
+        // Two of three bathrooms hold a toilet: (2 + 1) / (3 + 2).
+        assert_eq!(st.presence_share("bathroom", "toilet"), Some(0.6));
+        // No kitchen holds one: (0 + 1) / (1 + 2).
+        assert_eq!(st.presence_share("kitchen", "toilet"), Some(1.0 / 3.0));
+        // No garage seen, an unknown type or category: nothing to judge by.
+        assert_eq!(st.presence_share("garage", "toilet"), None);
+        assert_eq!(st.presence_share("attic", "toilet"), None);
+        assert_eq!(st.presence_share("bathroom", "piano"), None);
+        assert_eq!(st.rooms_holding("toilet"), 2.0);
+        assert_eq!(st.rooms_holding("oven"), 1.0);
+        assert_eq!(st.rooms_holding("piano"), 0.0);
     }
 
     #[test]
