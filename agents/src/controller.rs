@@ -81,6 +81,10 @@ pub struct Hlpo {
     landmarks_done: bool,
     /// Landmarks whose deferral has been logged.
     deferral_logged: Vec<bool>,
+    /// Landmarks whose type holds the category in fewer than
+    /// `implausible_share` of the statistic's rooms, with that share:
+    /// judged once, when the landmarks are loaded.
+    implausible: Vec<(usize, f64)>,
 }
 
 impl Hlpo {
@@ -108,6 +112,7 @@ impl Hlpo {
             deferred: Vec::new(),
             landmarks_done: false,
             deferral_logged: Vec::new(),
+            implausible: Vec::new(),
         }
     }
 
@@ -184,6 +189,30 @@ impl Hlpo {
         s.p_room_given_category[t][c]
     }
 
+    /// The episode's landmarks (start frame), none explored yet, and which
+    /// of them rarely hold the goal category (`category` is known by now).
+    fn load_landmarks(&mut self, rooms: Vec<StartFrameRoom>) {
+        self.explored = vec![false; rooms.len()];
+        self.rooms = rooms;
+        self.implausible.clear();
+        let threshold = self.shared.params.implausible_share;
+        let Some(stats) = &self.stats else {
+            return;
+        };
+        if threshold <= 0.0
+            || stats.rooms_holding(&self.category) < crate::skills::MIN_ROOMS_HOLDING
+        {
+            return;
+        }
+        for (k, r) in self.rooms.iter().enumerate() {
+            if let Some(share) = stats.presence_share(&r.room_type, &self.category) {
+                if share < threshold {
+                    self.implausible.push((k, share));
+                }
+            }
+        }
+    }
+
     /// Moves the map's goal cells that lie only in landmarks of a type
     /// that rarely holds the goal category into `deferred`, until every
     /// landmark has been explored (a category the statistic has seen in
@@ -191,29 +220,11 @@ impl Hlpo {
     /// room; true goals mostly where the statistic puts them, and one in
     /// a mistyped room is still reached after the landmarks.
     fn defer_implausible_goals(&mut self) {
-        let threshold = self.shared.params.implausible_share;
-        if threshold <= 0.0 || self.landmarks_done || self.rooms.is_empty() {
+        if self.landmarks_done || self.implausible.is_empty() {
             return;
         }
-        let Some(stats) = self.stats.clone() else {
-            return;
-        };
-        if stats.rooms_holding(&self.category) < crate::skills::MIN_ROOMS_HOLDING {
-            return;
-        }
+        let implausible = &self.implausible;
         let radius = self.shared.params.area_radius;
-        let implausible: Vec<(usize, f64)> = self
-            .rooms
-            .iter()
-            .enumerate()
-            .filter_map(|(k, r)| {
-                let share = stats.presence_share(&r.room_type, &self.category)?;
-                (share < threshold).then_some((k, share))
-            })
-            .collect();
-        if implausible.is_empty() {
-            return;
-        }
         let map = &self.shared.map;
         let mut keep = Vec::with_capacity(map.goal.len());
         let mut wait = Vec::new();
@@ -245,7 +256,8 @@ impl Hlpo {
             self.deferred.push(c);
             if !self.deferral_logged[k] {
                 self.deferral_logged[k] = true;
-                let share = implausible
+                let share = self
+                    .implausible
                     .iter()
                     .find(|&&(i, _)| i == k)
                     .map_or(0.0, |x| x.1);
@@ -361,9 +373,8 @@ impl Hlpo {
             }
             match self.phase {
                 Phase::Start => {
+                    // The landmarks were loaded at the first step (`act`).
                     if self.variant != Variant::Planning {
-                        self.rooms = env.landmarks_in_start_frame();
-                        self.explored = vec![false; self.rooms.len()];
                         self.decide(format!("{} landmarks", self.rooms.len()));
                     }
                     let turns = if self.shared.params.spin {
@@ -450,8 +461,7 @@ impl Agent for Hlpo {
             self.category = env.episode.object_category.clone();
             // Known before the first frame's goals are judged.
             if self.variant != Variant::Planning {
-                self.rooms = env.landmarks_in_start_frame();
-                self.explored = vec![false; self.rooms.len()];
+                self.load_landmarks(env.landmarks_in_start_frame());
             }
         }
         let turn = env.config.turn_deg.to_radians();
@@ -614,11 +624,11 @@ mod tests {
         };
         let mut h = Hlpo::new(Variant::Plan, Some(statistic(12)), HlpoParams::default());
         h.category = "bed".into();
-        h.rooms = vec![
+        h.load_landmarks(vec![
             room(1, "bedroom", [0.0, 8.0]),
             room(2, "kitchen", [8.0, 0.0]),
-        ];
-        h.explored = vec![false; 2];
+        ]);
+        assert_eq!(h.explored, vec![false; 2]);
         let cell = |h: &Hlpo, p: [f64; 2]| h.shared.map.cell_of(p).unwrap();
         let (in_bedroom, in_kitchen, in_neither) = (
             cell(&h, [0.5, 8.0]),
@@ -653,14 +663,14 @@ mod tests {
             },
         );
         off.category = "bed".into();
-        off.rooms = h.rooms.clone();
+        off.load_landmarks(h.rooms.clone());
         off.shared.map.goal = vec![in_kitchen];
         off.defer_implausible_goals();
         assert_eq!(off.shared.map.goal, vec![in_kitchen]);
         // Beds in only 3 rooms of the statistic: too few to judge by.
         let mut unsure = Hlpo::new(Variant::Plan, Some(statistic(3)), HlpoParams::default());
         unsure.category = "bed".into();
-        unsure.rooms = h.rooms.clone();
+        unsure.load_landmarks(h.rooms.clone());
         unsure.shared.map.goal = vec![in_kitchen];
         unsure.defer_implausible_goals();
         assert_eq!(unsure.shared.map.goal, vec![in_kitchen]);

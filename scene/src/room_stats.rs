@@ -178,12 +178,16 @@ impl RoomStats {
     pub fn presence_share(&self, room_type: &str, category: &str) -> Option<f64> {
         let t = self.room_types.iter().position(|x| x == room_type)?;
         let c = self.categories.iter().position(|x| x == category)?;
-        let n = *self.rooms.get(t)?;
-        if n <= 0.0 {
-            return None;
-        }
+        let counted = self.presence.get(t).is_some_and(|row| c < row.len());
+        let seen = self.rooms.get(t).is_some_and(|&n| n > 0.0);
+        (counted && seen).then(|| self.smoothed_presence(t, c))
+    }
+
+    /// (presence + α) / (rooms + 2α) of type index `t` and category index
+    /// `c`: the Bernoulli typing's smoothing.
+    fn smoothed_presence(&self, t: usize, c: usize) -> f64 {
         let a = self.alpha.max(1e-9);
-        Some((self.presence.get(t)?.get(c)? + a) / (n + 2.0 * a))
+        (self.presence[t][c] + a) / (self.rooms[t] + 2.0 * a)
     }
 
     /// How many of the statistic's rooms hold `category` at least once
@@ -216,7 +220,7 @@ impl RoomStats {
                     prior
                         + (0..nc)
                             .map(|c| {
-                                let p = (self.presence[t][c] + a) / (n + 2.0 * a);
+                                let p = self.smoothed_presence(t, c);
                                 if has[c] {
                                     p.ln()
                                 } else {
