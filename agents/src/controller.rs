@@ -15,9 +15,10 @@
 //! centre) until none is left or the budget is spent, the semantic check
 //! every step; GoalReacher as soon as the goal category has been seen in
 //! two frames (per 20 cm block); the next landmark when a room is explored
-//! without success. Beyond the paper: a goal seen only inside landmarks
-//! whose type rarely holds the category (`HlpoParams::implausible_share`)
-//! waits until every landmark is explored. The Planning baseline skips the landmarks: frontier
+//! without success. Beyond the paper: a goal seen only inside (or at the
+//! walls of) landmarks whose type rarely holds the category
+//! (`HlpoParams::implausible_share`) waits until every landmark is
+//! explored. The Planning baseline skips the landmarks: frontier
 //! exploration over the whole map, then GoalReacher. Every decision is
 //! logged (`Agent::decisions`).
 
@@ -214,8 +215,9 @@ impl Hlpo {
     }
 
     /// Moves the map's goal cells that lie only in landmarks of a type
-    /// that rarely holds the goal category into `deferred`, until every
-    /// landmark has been explored (a category the statistic has seen in
+    /// that rarely holds the goal category (a cell outside every landmark:
+    /// only beside such landmarks, `BESIDE_ROOM`) into `deferred`, until
+    /// every landmark has been explored (a category the statistic has seen in
     /// too few rooms, `MIN_ROOMS_HOLDING`, is never judged). A segmenter's confusions fall in any
     /// room; true goals mostly where the statistic puts them, and one in
     /// a mistyped room is still reached after the landmarks.
@@ -230,16 +232,21 @@ impl Hlpo {
         let mut wait = Vec::new();
         for &c in &map.goal {
             let q = map.centre(c);
-            let mut inside = self
-                .rooms
-                .iter()
-                .enumerate()
-                .filter(|(_, r)| crate::skills::in_area(r, q, radius))
-                .map(|(k, _)| k)
-                .peekable();
-            let first = inside.peek().copied();
-            let only_implausible =
-                first.is_some() && inside.all(|k| implausible.iter().any(|&(i, _)| i == k));
+            let rooms = &self.rooms;
+            let mut holding: Vec<usize> = (0..rooms.len())
+                .filter(|&k| crate::skills::in_area(&rooms[k], q, radius))
+                .collect();
+            if holding.is_empty() {
+                let beside = crate::skills::BESIDE_ROOM;
+                holding = (0..rooms.len())
+                    .filter(|&k| crate::skills::beside_area(&rooms[k], q, radius, beside))
+                    .collect();
+            }
+            let first = holding.first().copied();
+            let only_implausible = first.is_some()
+                && holding
+                    .iter()
+                    .all(|&k| implausible.iter().any(|&(i, _)| i == k));
             if only_implausible {
                 wait.push((c, first.unwrap_or(0)));
             } else {
@@ -674,5 +681,32 @@ mod tests {
         unsure.shared.map.goal = vec![in_kitchen];
         unsure.defer_implausible_goals();
         assert_eq!(unsure.shared.map.goal, vec![in_kitchen]);
+        // Outlines: a kitchen x 0..4 and a bedroom x 4.4..8 (z 0..4, a
+        // 0.4 m wall between). A cell 0.3 m beyond the kitchen's outer wall
+        // belongs to the kitchen alone and waits; one in the wall between
+        // (0.2 m from each) is beside the bedroom too and stays, as does
+        // one 1 m out.
+        let square = |x0: f64, x1: f64| vec![[x0, 0.0], [x1, 0.0], [x1, 4.0], [x0, 4.0]];
+        let mut walls = Hlpo::new(Variant::Plan, h.stats.clone(), HlpoParams::default());
+        walls.category = "bed".into();
+        walls.load_landmarks(vec![
+            StartFrameRoom {
+                polygon: square(0.0, 4.0),
+                ..room(2, "kitchen", [2.0, 2.0])
+            },
+            StartFrameRoom {
+                polygon: square(4.4, 8.0),
+                ..room(1, "bedroom", [6.2, 2.0])
+            },
+        ]);
+        let (beyond, between, far) = (
+            cell(&walls, [-0.3, 2.0]),
+            cell(&walls, [4.2, 2.0]),
+            cell(&walls, [-1.0, 2.0]),
+        );
+        walls.shared.map.goal = vec![beyond, between, far];
+        walls.defer_implausible_goals();
+        assert_eq!(walls.deferred, vec![beyond]);
+        assert_eq!(walls.shared.map.goal, vec![between, far]);
     }
 }

@@ -26,7 +26,8 @@ pub struct HlpoParams {
     pub replan_every: usize,
     /// Nearest distance the ranking divides by (m).
     pub min_distance: f64,
-    /// A goal seen only inside landmarks whose type holds the category in
+    /// A goal seen only inside (or, outside every landmark, only within
+    /// `BESIDE_ROOM` of) landmarks whose type holds the category in
     /// fewer than this share of the statistic's rooms
     /// (`RoomStats::presence_share`) waits until every landmark has been
     /// explored (0: never waits).
@@ -43,6 +44,12 @@ pub const IMPLAUSIBLE_SHARE: f64 = 0.05;
 /// judged implausible anywhere: too few to say where it lives (the
 /// BEHAVIOR-1K + AI2-THOR default has towels in 1 room, clothes in 2).
 pub const MIN_ROOMS_HOLDING: f64 = 10.0;
+
+/// A goal cell outside every room's area is judged by the rooms within
+/// this distance (m) of it: a room's outline runs along the free floor,
+/// and what stands or hangs at its walls (a picture, a cushion on a sofa
+/// against the wall) maps just outside it.
+pub const BESIDE_ROOM: f64 = 0.5;
 
 impl Default for HlpoParams {
     fn default() -> Self {
@@ -272,6 +279,19 @@ pub fn in_area(r: &StartFrameRoom, p: [f64; 2], radius: f64) -> bool {
         landmarks::file::contains(&r.polygon, p)
     } else {
         (r.center[0] - p[0]).hypot(r.center[1] - p[1]) <= radius
+    }
+}
+
+/// Whether `p` lies outside room `r`'s area but within `margin` of it
+/// (of its outline, else of `radius` around its centre).
+pub fn beside_area(r: &StartFrameRoom, p: [f64; 2], radius: f64, margin: f64) -> bool {
+    if in_area(r, p, radius) {
+        return false;
+    }
+    if r.polygon.len() >= 3 {
+        landmarks::file::outline_distance(&r.polygon, p) <= margin
+    } else {
+        (r.center[0] - p[0]).hypot(r.center[1] - p[1]) <= radius + margin
     }
 }
 

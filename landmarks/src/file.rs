@@ -139,6 +139,24 @@ pub fn contains(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
     inside
 }
 
+/// Distance from `p` to the nearest edge of the closed outline `poly`
+/// (infinite for an empty one).
+pub fn outline_distance(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut best = f64::INFINITY;
+    for k in 0..poly.len() {
+        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+        let (ex, ez) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = ex * ex + ez * ez;
+        let t = if len2 > 0.0 {
+            (((p[0] - a[0]) * ex + (p[1] - a[1]) * ez) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        best = best.min((a[0] + t * ex - p[0]).hypot(a[1] + t * ez - p[1]));
+    }
+    best
+}
+
 /// A room type in the vocabulary's spelling, or an error listing it.
 pub fn room_type(name: &str) -> Result<&'static str, EditError> {
     vocab::normalise(name).ok_or_else(|| {
@@ -407,6 +425,16 @@ impl Landmarks {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outline_distance_by_hand() {
+        let poly = [[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0]];
+        // Beside an edge, at a corner (3-4-5), inside, and no outline.
+        assert!((outline_distance(&poly, [2.0, -0.5]) - 0.5).abs() < 1e-12);
+        assert!((outline_distance(&poly, [7.0, 6.0]) - 5.0).abs() < 1e-12);
+        assert!((outline_distance(&poly, [1.0, 1.5]) - 0.5).abs() < 1e-12);
+        assert_eq!(outline_distance(&[], [0.0, 0.0]), f64::INFINITY);
+    }
 
     fn square(id: u32, x: f64, source: Source) -> Room {
         Room {
