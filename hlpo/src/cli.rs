@@ -364,11 +364,11 @@ struct EvalArgs {
     #[arg(long)]
     room_stats: Option<PathBuf>,
     /// With --room-stats, the HLPO agents leave a goal seen only inside
-    /// landmarks whose type holds the category in fewer than this share
-    /// of the statistic's rooms until every landmark has been explored
-    /// (a segmenter's confusions fall in any room; a category fewer than
-    /// 10 of its rooms hold is never judged); 0: no goal waits, the
-    /// paper's controller.
+    /// (or at the walls of) landmarks whose type holds the category in
+    /// fewer than this share of the statistic's rooms until every
+    /// landmark has been explored (a segmenter's confusions fall in any
+    /// room; a category fewer than 10 of its rooms hold is never judged);
+    /// 0: no goal waits, the paper's controller.
     #[arg(long, default_value_t = agents::skills::IMPLAUSIBLE_SHARE)]
     implausible_share: f64,
     /// A trained policy for the RL agents, as SKILL=RUN (`hlpo train`'s
@@ -1093,7 +1093,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             md += "\nDepth: estimated from the RGB frame by the depth network of --depth-net (every agent, every column), not the depth camera's.\n";
         }
         if a.room_stats.is_some() && a.implausible_share > 0.0 {
-            md += &format!("\nThe HLPO agents leave a goal seen only inside landmarks whose type holds its category in fewer than {} of the statistic's rooms until every landmark is explored (--implausible-share; 0 is the paper's controller).\n", a.implausible_share);
+            md += &format!("\nThe HLPO agents leave a goal seen only inside (or at the walls of) landmarks whose type holds its category in fewer than {} of the statistic's rooms until every landmark is explored (--implausible-share; 0 is the paper's controller).\n", a.implausible_share);
         }
         if !weights.is_empty() {
             md += "\n## Trained weights\n\n| policy | preset | inputs | from | weights SHA-256 |\n|---|---|---|---|---|\n";
