@@ -7,7 +7,9 @@ network and loss in PyTorch, same shapes, same machine, same run.
 The PyTorch side mirrors hlpo_rl::nets (ResNet9 with GroupNorm, a masked
 LSTM/GRU stepped over the 32-step sequence, actor and critic heads),
 hlpo_rl::ppo's loss (clipped surrogate, clipped value loss, entropy) and
-the optimiser (global-norm clip 0.5, AdamW lr 2.5e-4). Both use 2 threads.
+the optimiser (global-norm clip 0.5, AdamW lr 2.5e-4). PyTorch runs on 2
+threads; ours on one (burn-flex is built without its `rayon` feature:
+BENCHMARKS.md says why).
 Prints samples/s of each and the ratio ours / PyTorch (medians)."""
 
 import json
