@@ -57,6 +57,12 @@ pub struct TaskParams {
     /// when 0.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub coverage_reward: f64,
+    /// The goal mask the policy sees (and its map holds) carries the noise
+    /// model's misses, false blobs and confusions (`hlpo eval --semantic
+    /// noisy`'s), so it learns from false goals too; the reward and the
+    /// teacher still read the true goal. Left out of the JSON when off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub semantic_noise: Option<sim::noise::SemanticNoise>,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -116,6 +122,7 @@ impl TaskParams {
             curriculum_steps: 200_000,
             agent_map: false,
             coverage_reward: 0.0,
+            semantic_noise: None,
         };
         match skill {
             Skill::PointNav | Skill::Explore => base,
@@ -316,6 +323,7 @@ pub fn sim_config(preset: &Preset, params: &TaskParams, camera_height: f64) -> S
             params.max_steps
         },
         sensors: sensors(preset, camera_height),
+        semantic_noise: params.semantic_noise.clone(),
         ..SimConfig::default()
     }
 }

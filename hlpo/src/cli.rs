@@ -277,6 +277,12 @@ struct TrainArgs {
     /// Environment steps over which the teacher's weight falls to 0.
     #[arg(long)]
     teacher_steps: Option<u64>,
+    /// Train on noisy goal masks: the noise model of `hlpo eval --semantic
+    /// noisy` at its default rates (misses, false blobs, confused objects)
+    /// on every frame the policy sees; the reward and the teacher still
+    /// read the true goal. GoalReacher and E2E only (they read the mask).
+    #[arg(long)]
+    semantic_noise: bool,
     /// The robot body (default: habitat's ObjectNav agent); it must be the
     /// body the dataset's episodes and the scenes' landmarks were made for.
     #[command(flatten)]
@@ -564,6 +570,12 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     if preset.ppo.teacher_coef > 0.0 && preset.ppo.teacher_steps == 0 {
         bail!("--teacher-coef without --teacher-steps: the teacher's weight would be 0 from the start");
     }
+    if a.semantic_noise && !preset.image.goal_mask {
+        bail!(
+            "--semantic-noise: {} does not read the goal mask (GoalReacher and E2E do)",
+            skill.name()
+        );
+    }
     let device = train::device(a.device.kind()).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
     if a.scenes.is_some() && a.dataset.len() > 1 {
@@ -577,8 +589,12 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         skill,
     )
     .map_err(|(d, e)| anyhow::anyhow!("{}: {e}", d.display()))?;
+    let mut task = tasks::TaskParams::for_preset(&preset);
+    if a.semantic_noise {
+        task.semantic_noise = Some(sim::noise::SemanticNoise::default());
+    }
     let config = train::TrainConfig {
-        task: tasks::TaskParams::for_preset(&preset),
+        task,
         preset,
         workers,
         seed: a.seed,
@@ -674,6 +690,7 @@ fn train_frames_cmd(a: TrainArgs) -> Result<()> {
         ("--envs", a.envs.is_some()),
         ("--teacher-coef", a.teacher_coef.is_some()),
         ("--teacher-steps", a.teacher_steps.is_some()),
+        ("--semantic-noise", a.semantic_noise),
     ];
     if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
         bail!("{flag} is for the RL skills; the {what} trains for --epochs in one process");

@@ -395,6 +395,85 @@ fn the_frontier_teacher_of_a_map_reading_explore_uncovers_the_building() {
     assert!(env.teacher_action().is_none());
 }
 
+/// `hlpo train --semantic-noise`: the training environment's goal masks
+/// carry the evaluator's noise model, while the teacher, the rewards and
+/// the success still read the true goal; off, a run's `config.json` holds
+/// no trace of it (the shipped runs keep their bytes).
+#[test]
+fn a_noisy_training_environment_sees_noisy_masks_and_is_rewarded_by_the_true_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = common::virtual_dataset(dir.path(), &[3], 20);
+    let data = skill_data(&ds, dir.path(), Skill::Reacher);
+    let p = small_preset("cpu-small-map", Skill::Reacher);
+    let plain = TaskParams::for_preset(&p);
+    let json = serde_json::to_value(&plain).unwrap();
+    assert!(json.get("semantic_noise").is_none(), "{json}");
+    let noisy = TaskParams {
+        semantic_noise: Some(sim::noise::SemanticNoise::default()),
+        ..plain.clone()
+    };
+    let back: TaskParams = serde_json::from_str(&serde_json::to_string(&noisy).unwrap()).unwrap();
+    assert_eq!(back, noisy);
+    let cam = data.scenes[0].agent.camera_height;
+    let sim_of = |params: &TaskParams| Arc::new(hlpo_rl::tasks::sim_config(&p, params, cam));
+    let (mut frames, mut differing) = (0usize, 0usize);
+    for k in 0..4 {
+        // A start drawn with the noise (its hand-over needs two goal
+        // pixels of the noisy mask), then that episode with and without.
+        let rng = scene::rng::SplitMix64::keyed(k, "noisy masks");
+        let sim = sim_of(&noisy);
+        let drawn = TaskEnv::new(Skill::Reacher, noisy.clone(), sim, data.clone(), rng)
+            .unwrap()
+            .state();
+        let restore = |params: &TaskParams| {
+            TaskEnv::restore(
+                Skill::Reacher,
+                params.clone(),
+                sim_of(params),
+                data.clone(),
+                &drawn,
+            )
+            .unwrap()
+        };
+        let (mut truth, mut noised) = (restore(&plain), restore(&noisy));
+        frames += follow_both(&mut truth, &mut noised, &mut differing);
+    }
+    eprintln!("{differing} of {frames} frames showing the goal changed by the noise");
+    assert!(frames >= 10, "{frames} frames showed the goal");
+    assert_eq!(differing, frames, "goal frames changed by the noise");
+}
+
+/// Steps both environments by the teacher of the first until its episode
+/// ends, checking that they move, are rewarded and end alike; counts the
+/// frames whose true mask shows the goal (returned) and those of them
+/// whose noisy mask differs (`differing`).
+fn follow_both(truth: &mut TaskEnv, noised: &mut TaskEnv, differing: &mut usize) -> usize {
+    let mut frames = 0;
+    loop {
+        let a = truth.teacher_action().expect("GoalReacher has a teacher");
+        assert_eq!(noised.teacher_action(), Some(a));
+        let (r0, end0, o0) = truth.step(a);
+        let (r1, end1, o1) = noised.step(a);
+        assert_eq!(
+            r0.to_bits(),
+            r1.to_bits(),
+            "the reward follows the true goal"
+        );
+        if let (Some(e0), Some(e1)) = (&end0, &end1) {
+            assert_eq!(e0.success, e1.success, "the success reads the true goal");
+            return frames;
+        }
+        assert_eq!(end0.is_some(), end1.is_some());
+        let (m0, m1) = (o0.goal_mask.unwrap(), o1.goal_mask.unwrap());
+        if m0.contains(&true) {
+            // A goal in view is missed, or eroded by a pixel: its mask
+            // always changes.
+            frames += 1;
+            *differing += (m0 != m1) as usize;
+        }
+    }
+}
+
 /// The first environment of `skill`'s task for the paper's inputs
 /// (`cpu-small`, no map) on `data`.
 fn paper_input_env(skill: Skill, data: Arc<TaskData>, camera_height: f64) -> TaskEnv {
