@@ -83,14 +83,17 @@ fn main() {
     }
     update.sort_by(f64::total_cmp);
     rollout.sort_by(f64::total_cmp);
-    // The weights after the updates, bit for bit: equal hashes mean the
-    // same numerics (a backend or thread setting that reorders sums shows).
-    let weights_hash = params.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
-        (h ^ u64::from(x.to_bits())).wrapping_mul(0x0100_0000_01b3)
-    });
+    // The weights after the updates, bit for bit (the trainer's FNV-1a of
+    // its parameters): equal hashes mean the same numerics (a backend or
+    // thread setting that reorders sums shows).
+    let mut weights_hash = scene::hash::Fnv1a64::default();
+    for x in &params {
+        weights_hash.bytes(&x.to_bits().to_le_bytes());
+    }
     println!(
-        "{preset} {skill}: {n_params} parameters, update {:.0} samples/s, rollout forward {:.0} samples/s (medians of {repeats}); weights after the updates: FNV-1a {weights_hash:016x}",
+        "{preset} {skill}: {n_params} parameters, update {:.0} samples/s, rollout forward {:.0} samples/s (medians of {repeats}); weights after the updates: FNV-1a {}",
         update[repeats / 2],
-        rollout[repeats / 2]
+        rollout[repeats / 2],
+        weights_hash.hex()
     );
 }
