@@ -15,6 +15,7 @@ fuzz_target!(|data: &[u8]| {
         steps: 1,
         checkpoint_every: 1,
         window: 100,
+        init_sha256: None,
     };
     let _ = hlpo_rl::train::Checkpoint::parse(data, &config, 2, 3);
 });

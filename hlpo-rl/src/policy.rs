@@ -6,13 +6,12 @@ use crate::flat::floats;
 use crate::nets::{Inputs, Policy};
 use crate::presets::{Preset, Skill};
 use crate::tasks::TaskParams;
-use crate::train::TrainConfig;
+use crate::train::{read_run_model, TrainConfig};
 use agents::agent::{
     trained_sensors, trained_sensors_for, Agent, TrainedPolicy, TRAINED_HEIGHT, TRAINED_WIDTH,
 };
 use agents::mapping::{AgentMap, MapPose};
 use agents::skills::{HlpoParams, Outcome, Shared, SkillInput, SkillStep};
-use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use scene::rng::SplitMix64;
 use sim::env::{Action, Env, StartFrameRoom};
@@ -32,18 +31,9 @@ pub struct LoadedPolicy {
 impl LoadedPolicy {
     /// `run/config.json` and `run/model.bpk` as `hlpo train` wrote them.
     pub fn load(run: &Path) -> Result<LoadedPolicy, String> {
-        let cfg_path = run.join("config.json");
-        let bytes = std::fs::read(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
-        let cfg: TrainConfig = serde_json::from_slice(&bytes)
-            .map_err(|e| format!("{}: not a training run's config: {e}", cfg_path.display()))?;
+        let cfg = TrainConfig::read_run(run)?;
         let device = Device::flex();
-        let model_path = run.join("model.bpk");
-        let model = cfg
-            .preset
-            .net
-            .init(&device)
-            .try_load_file(&model_path)
-            .map_err(|e| format!("{}: {e:?}", model_path.display()))?;
+        let model = read_run_model(run, &cfg.preset, &device)?;
         Ok(LoadedPolicy {
             preset: cfg.preset,
             task: cfg.task,

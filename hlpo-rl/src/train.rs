@@ -39,6 +39,66 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Finished episodes the logged means are taken over.
     pub window: usize,
+    /// The SHA-256 of the `model.bpk` the weights started from instead of
+    /// the seeded initialisation (`hlpo train --init-from`: fine-tuning a
+    /// trained skill, e.g. on a user's own buildings). Left out of the
+    /// JSON when the run started from the seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_sha256: Option<String>,
+}
+
+impl TrainConfig {
+    /// `run/config.json` as `hlpo train` wrote it, errors naming the file.
+    pub fn read_run(run: &Path) -> Result<TrainConfig, String> {
+        let cfg_path = run.join("config.json");
+        let bytes = std::fs::read(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+        serde_json::from_slice(&bytes)
+            .map_err(|e| format!("{}: not a training run's config: {e}", cfg_path.display()))
+    }
+}
+
+/// `run/model.bpk` loaded into `preset`'s network, errors naming the file.
+pub fn read_run_model(run: &Path, preset: &Preset, device: &Device) -> Result<Policy, String> {
+    let model_path = run.join("model.bpk");
+    preset
+        .net
+        .init(device)
+        .try_load_file(&model_path)
+        .map_err(|e| format!("{}: {e:?}", model_path.display()))
+}
+
+/// Weights to start a run from: a trained run's `model.bpk`.
+pub struct InitialWeights {
+    pub params: Vec<f32>,
+    pub sha256: String,
+}
+
+/// Reads the weights of the run (or shipped skill) folder `run` for a run
+/// of `preset`: its `config.json` must be a run of the same skill and
+/// network, so a file of another preset is refused, naming it.
+pub fn initial_weights(run: &Path, preset: &Preset) -> Result<InitialWeights, String> {
+    let saved = TrainConfig::read_run(run)?;
+    if saved.preset.skill != preset.skill
+        || saved.preset.image != preset.image
+        || saved.preset.net != preset.net
+    {
+        return Err(format!(
+            "{}: a run of {} with preset {}, not of {} with preset {} (the skill, inputs and network must be the same)",
+            run.join("config.json").display(),
+            saved.preset.skill.name(),
+            saved.preset.name,
+            preset.skill.name(),
+            preset.name
+        ));
+    }
+    let model = read_run_model(run, preset, &Device::flex())?;
+    let model_path = run.join("model.bpk");
+    let model_bytes =
+        std::fs::read(&model_path).map_err(|e| format!("{}: {e}", model_path.display()))?;
+    Ok(InitialWeights {
+        params: flat::params(&model),
+        sha256: scene::checksums::sha256_hex(&model_bytes),
+    })
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -744,6 +804,23 @@ impl Trainer {
         })
     }
 
+    /// Every replica's weights replaced by `params` before the first
+    /// update (the optimiser's moments stay zero).
+    pub fn start_from(&mut self, params: &[f32]) -> Result<(), TrainError> {
+        for w in &mut self.workers {
+            if params.len() != w.params.len() {
+                return Err(TrainError::Setup(format!(
+                    "the initial weights hold {} parameters, the network {}",
+                    params.len(),
+                    w.params.len()
+                )));
+            }
+            w.params = params.to_vec();
+            w.model = flat::load(w.model.clone(), params);
+        }
+        Ok(())
+    }
+
     pub fn steps_per_update(&self) -> u64 {
         (self.config.workers * self.config.preset.envs * self.config.preset.ppo.rollout) as u64
     }
@@ -1096,6 +1173,8 @@ pub struct RunOptions {
     pub device: Device,
     /// MPI's processes (`comm::from_launcher`); `None`: this process alone.
     pub processes: Option<Box<dyn Processes>>,
+    /// The weights to start from (`config.init_sha256` names them).
+    pub init: Option<Vec<f32>>,
 }
 
 fn jsonl(rows: &[Metrics]) -> String {
@@ -1220,6 +1299,9 @@ pub fn run(
         Ok(())
     };
     comm::agree(&*t.processes, made, TrainError::Setup)?;
+    if let Some(params) = &opts.init {
+        t.start_from(params)?;
+    }
     if opts.resume {
         t.restore(out)?;
         if root {

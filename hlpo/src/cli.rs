@@ -283,6 +283,14 @@ struct TrainArgs {
     /// read the true goal. GoalReacher and E2E only (they read the mask).
     #[arg(long)]
     semantic_noise: bool,
+    /// Start from the weights of this run folder (or shipped skill folder,
+    /// e.g. models/cpu-small-map/pointnav) instead of the seed's: fine-tune
+    /// a trained skill, e.g. on reconstructions of your own buildings. It
+    /// must be a run of the same skill and preset; config.json records its
+    /// model.bpk's SHA-256, and PointNav's curriculum is skipped (the
+    /// weights went through it).
+    #[arg(long, value_name = "RUN")]
+    init_from: Option<PathBuf>,
     /// The robot body (default: habitat's ObjectNav agent); it must be the
     /// body the dataset's episodes and the scenes' landmarks were made for.
     #[command(flatten)]
@@ -576,6 +584,11 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
             skill.name()
         );
     }
+    // Before the data loads: a wrong file is named at once.
+    let init = match &a.init_from {
+        Some(run) => Some(train::initial_weights(run, &preset).map_err(|e| anyhow::anyhow!(e))?),
+        None => None,
+    };
     let device = train::device(a.device.kind()).map_err(|e| anyhow::anyhow!(e))?;
     let agent_model = a.body.given()?.unwrap_or_default();
     if a.scenes.is_some() && a.dataset.len() > 1 {
@@ -593,6 +606,9 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     if a.semantic_noise {
         task.semantic_noise = Some(sim::noise::SemanticNoise::default());
     }
+    if init.is_some() {
+        task.curriculum_steps = 0;
+    }
     let config = train::TrainConfig {
         task,
         preset,
@@ -601,6 +617,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         steps,
         checkpoint_every: a.checkpoint_every,
         window: 100,
+        init_sha256: init.as_ref().map(|w| w.sha256.clone()),
     };
     let bar = if std::io::stderr().is_terminal() && rank == 0 {
         ProgressBar::new(steps)
@@ -620,6 +637,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         resume: a.resume,
         device,
         processes,
+        init: init.map(|w| w.params),
     };
     let mut last = None;
     let t = train::run(opts, std::sync::Arc::new(data), &mut |m| {
@@ -691,6 +709,7 @@ fn train_frames_cmd(a: TrainArgs) -> Result<()> {
         ("--teacher-coef", a.teacher_coef.is_some()),
         ("--teacher-steps", a.teacher_steps.is_some()),
         ("--semantic-noise", a.semantic_noise),
+        ("--init-from", a.init_from.is_some()),
     ];
     if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
         bail!("{flag} is for the RL skills; the {what} trains for --epochs in one process");

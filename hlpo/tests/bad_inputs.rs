@@ -5,5 +5,5 @@
 fn bad_inputs_corpus() {
     let corpus = scene::bad_inputs::corpus_dir(env!("CARGO_MANIFEST_DIR"));
     let ran = scene::bad_inputs::run_corpus(&corpus, "hlpo", env!("CARGO_BIN_EXE_hlpo"));
-    assert_eq!(ran, 21, "cases of tests/bad_inputs/hlpo");
+    assert_eq!(ran, 23, "cases of tests/bad_inputs/hlpo");
 }

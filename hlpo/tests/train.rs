@@ -605,6 +605,7 @@ fn config_for(preset: &str, skill: Skill, workers: usize, updates: u64) -> Train
         steps: updates * per,
         checkpoint_every: 2,
         window: 100,
+        init_sha256: None,
     }
 }
 
@@ -664,6 +665,7 @@ fn run_skill(
         resume,
         device: burn::tensor::Device::flex(),
         processes: None,
+        init: None,
     };
     train::run(opts, data.clone(), &mut |_| {}).unwrap()
 }
@@ -750,6 +752,73 @@ fn resumes_exactly(preset: &str, skill: Skill, dir: &Path, data: &Arc<TaskData>)
     }
 }
 
+/// `hlpo train --init-from`: a run that starts from another run's weights
+/// begins with exactly them (its update-0 model is the other's file, byte
+/// for byte), learns from there (not from the seed's weights), names them
+/// in its config and resumes exactly; a run of another skill is refused.
+#[test]
+fn a_run_started_from_another_runs_weights_begins_with_them_and_resumes_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointnav_data(dir.path());
+    let preset = "cpu-small-map";
+    let first = dir.path().join("first");
+    let trained = run_skill(preset, Skill::PointNav, &first, &data, 2, false);
+    let net = &trained.config.preset;
+    let w = train::initial_weights(&first, net).unwrap();
+    assert_eq!(w.params, trained.workers[0].params);
+    let model = std::fs::read(first.join("model.bpk")).unwrap();
+    assert_eq!(w.sha256, scene::checksums::sha256_hex(&model));
+    let fine_tune = |out: &Path, updates: u64, resume: bool| {
+        let mut config = config_for(preset, Skill::PointNav, 1, updates);
+        config.init_sha256 = Some(w.sha256.clone());
+        let opts = RunOptions {
+            config,
+            out: out.to_owned(),
+            resume,
+            device: burn::tensor::Device::flex(),
+            processes: None,
+            init: Some(w.params.clone()),
+        };
+        train::run(opts, data.clone(), &mut |_| {}).unwrap()
+    };
+    // No update: the weights written are the ones it started from.
+    let zero = dir.path().join("zero");
+    fine_tune(&zero, 0, false);
+    assert!(std::fs::read(zero.join("model.bpk")).unwrap() == model);
+    let saved: TrainConfig =
+        serde_json::from_slice(&std::fs::read(zero.join("config.json")).unwrap()).unwrap();
+    assert_eq!(saved.init_sha256.as_deref(), Some(w.sha256.as_str()));
+    // Two updates from them: not the first run's weights, nor what two
+    // updates from the seed give (the first run's own file holds those).
+    let straight = dir.path().join("straight");
+    let tuned = fine_tune(&straight, 2, false);
+    assert_ne!(tuned.workers[0].params, w.params);
+    let from_seed = dir.path().join("from-seed");
+    run_skill(preset, Skill::PointNav, &from_seed, &data, 2, false);
+    let tuned_model = std::fs::read(straight.join("model.bpk")).unwrap();
+    assert!(tuned_model != std::fs::read(from_seed.join("model.bpk")).unwrap());
+    // Killed after update 1 and resumed: the same bytes.
+    let parts = dir.path().join("parts");
+    fine_tune(&parts, 1, false);
+    fine_tune(&parts, 2, true);
+    for f in ["model.bpk", "metrics.jsonl", "checkpoint/state.json"] {
+        assert!(
+            std::fs::read(straight.join(f)).unwrap() == std::fs::read(parts.join(f)).unwrap(),
+            "{f}: the resumed fine-tune differs"
+        );
+    }
+    // Weights of another skill, and a folder without weights.
+    let explore = presets::preset_for(preset, Skill::Explore).unwrap();
+    let e = train::initial_weights(&first, &explore).err().unwrap();
+    assert!(
+        e.contains("first/config.json") && e.contains("a run of pointnav"),
+        "{e}"
+    );
+    std::fs::remove_file(zero.join("model.bpk")).unwrap();
+    let e = train::initial_weights(&zero, net).err().unwrap();
+    assert!(e.contains("zero/model.bpk"), "{e}");
+}
+
 #[test]
 fn bad_runs_are_refused_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
@@ -763,6 +832,7 @@ fn bad_runs_are_refused_with_the_reason() {
         resume: false,
         device: burn::tensor::Device::flex(),
         processes: None,
+        init: None,
     };
     let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
@@ -778,6 +848,7 @@ fn bad_runs_are_refused_with_the_reason() {
         resume: true,
         device: burn::tensor::Device::flex(),
         processes: None,
+        init: None,
     };
     let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
@@ -794,6 +865,7 @@ fn bad_runs_are_refused_with_the_reason() {
         resume: true,
         device: burn::tensor::Device::flex(),
         processes: None,
+        init: None,
     };
     let e = train::run(opts, data.clone(), &mut |_| {})
         .err()
