@@ -83,9 +83,10 @@ fn main() {
     }
     update.sort_by(f64::total_cmp);
     rollout.sort_by(f64::total_cmp);
-    // The weights after the updates, bit for bit (the trainer's FNV-1a of
-    // its parameters): equal hashes mean the same numerics (a backend or
-    // thread setting that reorders sums shows).
+    // The weights after the updates, bit for bit (FNV-1a over their bytes,
+    // as the trainer's replica fingerprint hashes them, without the
+    // optimiser): equal hashes mean the same numerics (a backend or thread
+    // setting that reorders sums shows).
     let mut weights_hash = scene::hash::Fnv1a64::default();
     for x in &params {
         weights_hash.bytes(&x.to_bits().to_le_bytes());

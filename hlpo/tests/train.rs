@@ -785,8 +785,7 @@ fn a_run_started_from_another_runs_weights_begins_with_them_and_resumes_exactly(
     let zero = dir.path().join("zero");
     fine_tune(&zero, 0, false);
     assert!(std::fs::read(zero.join("model.bpk")).unwrap() == model);
-    let saved: TrainConfig =
-        serde_json::from_slice(&std::fs::read(zero.join("config.json")).unwrap()).unwrap();
+    let saved = TrainConfig::read_run(&zero).unwrap();
     assert_eq!(saved.init_sha256.as_deref(), Some(w.sha256.as_str()));
     // Two updates from them: not the first run's weights, nor what two
     // updates from the seed give (the first run's own file holds those).
